@@ -2,6 +2,12 @@
 
     wavego collect --split train --episodes 240 --workers 2 --out data/train
     wavego collect --split calib --episodes 40 --out data/calib
+    wavego collect --split train --episodes 160 --workers 2 --out data/dagger1 \
+        --policy checkpoints/predictor --max-steps 350     # on-policy (DAgger) data
+
+With ``--policy CKPT`` the learned predictor executes (fixed-K chunks, the executor's
+emergency stop applied) and the expert only labels; ``--expert-share`` of the chunks stay the
+noisy expert's (`wavego.predictor.dagger`).
 
 Run the same command again after an interruption: finished shards are verified and kept, the
 rest is produced. Prints episodes/s and samples/s (command steps) of this run.
@@ -16,6 +22,7 @@ from pathlib import Path
 
 from wavego.errors import WaveGoError
 from wavego.predictor.collect import CollectConfig, collect
+from wavego.predictor.dagger import PolicyConfig
 from wavego.predictor.language import LanguageConfig
 from wavego.predictor.noise import NoiseConfig
 from wavego.predictor.record import RecordConfig
@@ -34,6 +41,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--max-steps", type=int, default=None, help="truncate episodes (tests)")
     p.add_argument("--noise-scale", type=float, default=1.0, help="0: execute the labels")
     p.add_argument("--language-share", type=float, default=0.3)
+    p.add_argument("--policy", default=None, metavar="CKPT",
+                   help="on-policy collection: this predictor checkpoint executes")
+    p.add_argument("--expert-share", type=float, default=0.25,
+                   help="with --policy: share of chunks the expert executes")
+    p.add_argument("--chunk", type=int, default=8, help="with --policy: steps per prediction")
     p.add_argument("--no-progress", action="store_true")
     return p
 
@@ -41,9 +53,11 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str]) -> int:
     args = _parser().parse_args(list(argv))
     try:
+        policy = None if args.policy is None else PolicyConfig(
+            checkpoint=args.policy, expert_share=args.expert_share, chunk=args.chunk)
         record = RecordConfig(noise=NoiseConfig(scale=args.noise_scale),
                               language=LanguageConfig(share=args.language_share),
-                              max_steps=args.max_steps)
+                              max_steps=args.max_steps, policy=policy)
         config = CollectConfig(split=args.split, episodes=args.episodes, seed=args.seed,
                                episodes_per_shard=args.episodes_per_shard, record=record)
         res = collect(args.out, config, workers=args.workers, progress=not args.no_progress)
@@ -56,7 +70,9 @@ def main(argv: Sequence[str]) -> int:
           f"shards, {res.bytes / 1e6:.1f} MB; made {res.shards_made} shards in "
           f"{res.wall_s:.1f} s: {m['episodes_per_s']} episodes/s, {m['samples_per_s']} "
           f"samples/s")
-    print(f"expert successes {c['expert_successes']}/{res.episodes} (aborted "
+    if args.policy is not None:
+        print(f"learner-executed steps {c['policy_steps']}/{res.steps}")
+    print(f"successes {c['expert_successes']}/{res.episodes} (aborted "
           f"{c['expert_aborted']}), failure events "
           f"{c['failure_events']}, collisions {c['collisions']}, with language "
           f"{c['with_language']}, onsets {c['onsets']}")

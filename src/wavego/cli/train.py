@@ -23,7 +23,10 @@ def main(argv: Sequence[str]) -> int:
     p = argparse.ArgumentParser(prog="wavego train", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--config", type=Path, required=True, help="TrainConfig JSON")
-    p.add_argument("--data", type=Path, required=True, help="collection folder (index.json)")
+    p.add_argument("--data", type=Path, required=True, nargs="+",
+                   help="collection folder(s) (index.json); several are concatenated")
+    p.add_argument("--init", type=Path, default=None,
+                   help="start from this checkpoint's weights (fine-tuning, DAgger rounds)")
     p.add_argument("--out", type=Path, required=True, help="checkpoint folder to write")
     p.add_argument("--resume", action="store_true", help="continue from OUT/train_state")
     p.add_argument("--keep-state", action="store_true",
@@ -44,7 +47,8 @@ def main(argv: Sequence[str]) -> int:
     tr, val = data.split_by_scene(cfg.val_fraction, cfg.seed)
     record = {
         "command": "wavego train " + " ".join(shlex.quote(a) for a in argv),
-        "data": str(args.data),
+        "data": [str(d) for d in args.data],
+        "init": None if args.init is None else str(args.init),
         "data_size": {"episodes": data.n_episodes, "samples": len(data),
                       "train_episodes": tr.n_episodes, "train_samples": len(tr),
                       "val_episodes": val.n_episodes, "val_samples": len(val),
@@ -53,7 +57,7 @@ def main(argv: Sequence[str]) -> int:
     print(f"data: {len(tr)} train samples ({tr.n_episodes} episodes), {len(val)} val samples "
           f"({val.n_episodes} episodes, held-out scenes)", file=sys.stderr)
     res = train(cfg, tr, val, args.out, resume=args.resume, progress=not args.no_progress,
-                record=record, keep_state=args.keep_state)
+                record=record, keep_state=args.keep_state, init=args.init)
     f, v = res.final, res.val
     print(f"steps={res.step} wall={res.wall_s:.0f}s samples/s={res.samples_per_s:.1f}")
     print("final train: " + " ".join(f"{k}={f[k]:.4f}" for k in ("loss", "future", "inverse",

@@ -29,6 +29,7 @@ from tqdm import tqdm
 
 from wavego._atomic import sha256_file
 from wavego.errors import ConfigError
+from wavego.predictor.noise import PERTURB_POLICY
 from wavego.predictor.record import RecordConfig, pack_records, record_episode
 from wavego.predictor.shards import (
     EVENTS,
@@ -202,13 +203,14 @@ def _counts(out: Path, entries: list[ShardEntry]) -> dict[str, Any]:
     """Totals over the finished shards (reads the small step/episode tensors back)."""
     events = np.zeros(len(EVENTS), np.int64)
     tags = dict.fromkeys((str(t.name).lower() for t in TAGS), 0)
-    collisions = successes = with_language = aborted = 0
+    collisions = successes = with_language = aborted = policy_steps = 0
     for e in entries:
         ts = read_shard(out / e.file, e.sha256)
         events += np.bincount(ts["step.event"].astype(np.int64), minlength=len(EVENTS))
         for t in TAGS:
             tags[str(t.name).lower()] += int(((ts["step.onsets"] & int(t)) != 0).sum())
         collisions += int(ts["step.collided"].sum())
+        policy_steps += int((ts["step.perturb"] == PERTURB_POLICY).sum())
         successes += int(ts["episode.success"].sum())
         aborted += int(ts["episode.aborted"].sum())
         with_language += int(ts["episode.has_language"].sum())
@@ -218,7 +220,7 @@ def _counts(out: Path, entries: list[ShardEntry]) -> dict[str, Any]:
             "expert_successes": successes, "expert_aborted": aborted,
             "with_language": with_language,
             "failure_events": {n: int(c) for n, c in zip(EVENTS, events, strict=True)},
-            "collisions": collisions, "onsets": tags}
+            "collisions": collisions, "onsets": tags, "policy_steps": policy_steps}
 
 
 def collect(out: Path, config: CollectConfig, workers: int = 1, progress: bool = True,

@@ -18,7 +18,7 @@ plain validation). `split_by_scene` holds out whole scenes for validation.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,15 +46,18 @@ class _Store:
     weights: np.ndarray  # (steps,) float32 stratification weight per step row
 
 
-def _load(folder: Path, strat: StratConfig) -> _Store:
-    _, entries = read_index(folder)
-    if not entries:
-        raise ShardError(f"{folder}: the index lists no shards")
+def _load(folders: tuple[Path, ...], strat: StratConfig) -> _Store:
+    files = []
+    for folder in folders:
+        _, entries = read_index(folder)
+        if not entries:
+            raise ShardError(f"{folder}: the index lists no shards")
+        files += [(folder / e.file, e.sha256) for e in entries]
     parts: dict[str, list[np.ndarray]] = {}
     f_base = s_base = 0
     f_offs, s_offs = [], []
-    for e in entries:
-        ts = read_shard(folder / e.file, e.sha256)
+    for path, sha in files:
+        ts = read_shard(path, sha)
         f_offs.append(ts["episode.frame_offset"][:-1] + f_base)
         s_offs.append(ts["episode.step_offset"][:-1] + s_base)
         f_base += len(ts["frame.rgb"])
@@ -76,12 +79,18 @@ def _load(folder: Path, strat: StratConfig) -> _Store:
 
 
 class ShardDataset:
-    """Anchors over a collection folder (or a subset of its episodes, see `split_by_scene`)."""
+    """Anchors over one or more collection folders (their episodes concatenated, e.g. expert
+    data plus on-policy rounds), or a subset of their episodes (see `split_by_scene`)."""
 
-    def __init__(self, folder: str | Path, strat: StratConfig = DEFAULT_STRAT) -> None:
-        self.folder = Path(folder)
+    def __init__(self, folder: str | Path | Sequence[str | Path],
+                 strat: StratConfig = DEFAULT_STRAT) -> None:
+        self.folders = (Path(folder),) if isinstance(folder, str | Path) else \
+            tuple(Path(f) for f in folder)
+        if not self.folders:
+            raise ConfigError("data", folder, "name at least one collection folder")
+        self.folder = self.folders[0]
         self.strat = strat
-        self._store = _load(self.folder, strat)
+        self._store = _load(self.folders, strat)
         self._set_episodes(np.arange(len(self._store.n_steps)))
 
     def _set_episodes(self, episodes: np.ndarray) -> None:
@@ -97,7 +106,8 @@ class ShardDataset:
 
     def _view(self, episodes: np.ndarray) -> ShardDataset:
         out = ShardDataset.__new__(ShardDataset)
-        out.folder, out.strat, out._store = self.folder, self.strat, self._store
+        out.folder, out.folders, out.strat = self.folder, self.folders, self.strat
+        out._store = self._store
         out._set_episodes(episodes)
         return out
 

@@ -77,6 +77,7 @@ PERTURB_NOISE = 1  # OU noise only
 PERTURB_BURST = 2  # a burst is active
 PERTURB_PREMATURE = 3  # a deliberately premature mode event was issued
 PERTURB_HOLD = 4  # held still (before a deliberate stand-up under a barrier)
+PERTURB_POLICY = 5  # executed by the learned predictor (on-policy collection, `dagger`)
 
 
 class CommandNoise:

@@ -23,10 +23,12 @@ import numpy as np
 from wavego.errors import ConfigError, InfeasibleEpisode
 from wavego.executor.protocols import ReasonerContext
 from wavego.predictor.batch import encode_task_state
+from wavego.predictor.dagger import PolicyConfig, PolicyDriver
 from wavego.predictor.language import LanguageConfig, instruction_for, tokenize
 from wavego.predictor.noise import (
     DEFAULT_NOISE,
     PERTURB_HOLD,
+    PERTURB_POLICY,
     PERTURB_PREMATURE,
     CommandNoise,
     NoiseConfig,
@@ -55,6 +57,8 @@ class RecordConfig:
     noise: NoiseConfig = DEFAULT_NOISE
     language: LanguageConfig = field(default_factory=LanguageConfig)
     max_steps: int | None = None  # truncate episodes (small test collections)
+    # on-policy collection: the learned predictor executes, the expert labels (`dagger`)
+    policy: PolicyConfig | None = None
 
     def __post_init__(self) -> None:
         if self.max_steps is not None and (isinstance(self.max_steps, bool)
@@ -63,8 +67,12 @@ class RecordConfig:
             raise ConfigError("max_steps", self.max_steps, "must be None or an integer >= 1")
 
     def to_dict(self) -> dict[str, object]:
-        return {"noise": self.noise.to_dict(), "language_share": self.language.share,
-                "max_steps": self.max_steps}
+        out: dict[str, object] = {"noise": self.noise.to_dict(),
+                                  "language_share": self.language.share,
+                                  "max_steps": self.max_steps}
+        if self.policy is not None:  # absent otherwise: older collections keep their digest
+            out["policy"] = self.policy.to_dict()
+        return out
 
 
 @dataclass(frozen=True)
@@ -175,6 +183,8 @@ def record_episode(env: ImageNavEnv, spec: EpisodeSpec, index: int, seed: int,
     lang, has_lang = tokenize(text)
     executor = _Executor(world, config.noise, rng)
     robot = world.cfg.controller.robot
+    driver = None if config.policy is None else PolicyDriver(
+        config.policy, robot, np.random.default_rng([seed, 0xDA66E, index]))
     goal = obs["goal_rgb"]
     task = initial_task_state(spec.terminal_mode)
     frames = [_frame(obs)]
@@ -184,8 +194,8 @@ def record_episode(env: ImageNavEnv, spec: EpisodeSpec, index: int, seed: int,
     aborted = False
     while True:
         t = len(steps)
-        ctx = ReasonerContext(plant.observe(), goal, text, task, spec.terminal_mode)
-        task = reasoner.update(ctx)
+        seen = plant.observe()
+        task = reasoner.update(ReasonerContext(seen, goal, text, task, spec.terminal_mode))
         sight = probe.sight()
         onsets = onset_bits(prev_sight, sight)
         prev_sight = sight
@@ -199,6 +209,15 @@ def record_episode(env: ImageNavEnv, spec: EpisodeSpec, index: int, seed: int,
             robot.limits[label_mode].nominal_height
         drive, event, perturb = executor.execute(act, t)
         exec_post = robot.limits[world.mode].nominal_height
+        if driver is not None:
+            if act.phase is Phase.DRIVE and not world.controller.busy and perturb not in (
+                    PERTURB_HOLD, PERTURB_PREMATURE):
+                mine = driver.drive(seen, goal, text, task, world.mode)
+                if mine is not None:
+                    drive, perturb = mine, PERTURB_POLICY
+            else:  # switch points and the goal stay the expert's
+                driver.reset_chunk()
+            driver.observe(seen, (*drive, exec_post))
         before = (world.tally.head_strikes, world.tally.transitions_failed, world.tally.collisions)
         obs, _, terminated, truncated, _ = env.step({
             "drive": np.asarray(drive, np.float32),

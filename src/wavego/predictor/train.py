@@ -32,6 +32,7 @@ from wavego.errors import ConfigError
 from wavego.predictor.batch import Batch
 from wavego.predictor.checkpoint import (
     CheckpointError,
+    load_checkpoint,
     read_safetensors,
     save_checkpoint,
     write_safetensors,
@@ -93,6 +94,16 @@ def fresh_state(cfg: TrainConfig) -> TrainState:
     model = build_model(cfg.model, int(torch.randint(0, 2**31 - 1, (1,), generator=gen)))
     return TrainState(model, TargetEncoder(model.obs), make_optimizer(model, cfg), gen,
                       np.random.default_rng(cfg.seed))
+
+
+def init_from(st: TrainState, ckpt: str | Path, cfg: TrainConfig) -> None:
+    """Start from a trained checkpoint's weights (fine-tuning, e.g. a DAgger round): the
+    model architecture must match; optimiser, schedule and step start afresh."""
+    src = load_checkpoint(ckpt)
+    if src.config.model != cfg.model:
+        raise CheckpointError(ckpt, "its model config differs from the training config's")
+    st.model.load_state_dict(src.model.state_dict())
+    st.target = TargetEncoder(st.model.obs)
 
 
 def lr_at(cfg: TrainConfig, step: int) -> float:
@@ -204,8 +215,12 @@ def _mean(rows: list[dict[str, float]]) -> dict[str, float]:
 def train(cfg: TrainConfig, data: Sampler, val: Sampler | None, out: str | Path,
           resume: bool = False, progress: bool = True, stop_after: int | None = None,
           record: dict[str, Any] | None = None, keep_state: bool = False,
-          on_step: Callable[[TrainState], None] | None = None) -> TrainResult:
+          on_step: Callable[[TrainState], None] | None = None,
+          init: str | Path | None = None) -> TrainResult:
     """Train to ``cfg.steps`` and write the checkpoint folder ``out``.
+
+    ``init`` names a checkpoint whose weights a fresh run starts from (a resumed run keeps
+    its own state).
 
     ``stop_after`` ends early after that step (an interruption, used by tests). The training
     state is removed on completion unless ``keep_state`` (it is ~4x the model's size).
@@ -218,6 +233,8 @@ def train(cfg: TrainConfig, data: Sampler, val: Sampler | None, out: str | Path,
         if resume and (folder / "manifest.json").is_file():
             raise CheckpointError(folder, "already complete (no training state to resume)")
         st = fresh_state(cfg)
+        if init is not None:
+            init_from(st, init, cfg)
     window: list[dict[str, float]] = []
     bar = tqdm(total=cfg.steps, initial=st.step, disable=not progress, unit="step",
                desc="train", dynamic_ncols=True)

@@ -41,7 +41,8 @@ def test_round_trip_is_bit_exact(ckpt: Path) -> None:
     x = batch_inputs(synthetic_batch(np.random.default_rng(0), 2))
     with torch.no_grad():
         oa, ob = model(x), loaded.model(x)
-    assert all(torch.equal(u, v) for u, v in zip(oa, ob, strict=True))
+    assert all((u is None and v is None) or torch.equal(u, v)
+               for u, v in zip(oa, ob, strict=True))
     manifest = json.loads((ckpt / MANIFEST).read_text())
     assert set(manifest["files"]) == {WEIGHTS, CONFIG}
     assert manifest["training"] == {"seed": 3}

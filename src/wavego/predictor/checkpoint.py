@@ -128,9 +128,12 @@ def read_manifest(folder: Path) -> dict[str, Any]:
     if not path.is_file():
         raise CheckpointError(folder, f"no {MANIFEST}: not a predictor checkpoint folder")
     try:
-        manifest: dict[str, Any] = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
+        manifest: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise CheckpointError(path, f"malformed manifest JSON: {err}") from None
+    if not isinstance(manifest, dict):
+        raise CheckpointError(path, f"the manifest is a JSON {type(manifest).__name__}, "
+                                    "not an object")
     if manifest.get("format") != FORMAT or manifest.get("version") != VERSION:
         raise CheckpointError(path, f"format {manifest.get('format')!r} version "
                                     f"{manifest.get('version')!r}; expected {FORMAT!r} {VERSION}")
@@ -155,7 +158,12 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
     cfg_path = p / CONFIG
     if not cfg_path.is_file() or sha256_file(cfg_path) != files[CONFIG]:
         raise CheckpointError(cfg_path, "missing or sha256 mismatch with the manifest; refusing")
-    config = TrainConfig.from_json(cfg_path.read_text())
+    try:
+        config = TrainConfig.from_json(cfg_path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, TypeError, ValueError) as err:
+        if isinstance(err, WaveGoError):
+            raise
+        raise CheckpointError(cfg_path, f"not a valid training config: {err}") from None
     state = read_safetensors(p / WEIGHTS, files[WEIGHTS])
     model = WorldActionModel(config.model)
     missing, unexpected = model.load_state_dict(state, strict=False)

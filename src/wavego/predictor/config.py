@@ -58,6 +58,9 @@ class ModelConfig:
     ensemble_hidden: int = 64
     inverse_hidden: int = 128
     action_std_min: float = 0.02  # σ floor in normalised action units
+    # chunk-level mixture of the action head: M whole-chunk Gaussians and their weights (the
+    # expert's turn-left-or-right choices are multimodal; one Gaussian averages them to ~0)
+    action_modes: int = 1
     # a_norm = (a - action_offset) / action_scale for (vx, vy, wz, posture)
     action_offset: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.27)
     action_scale: tuple[float, float, float, float] = (1.5, 0.4, 1.5, 0.1)
@@ -69,7 +72,7 @@ class ModelConfig:
         for name in ("image_size", "image_downsample", "lidar_beams", "lidar_sectors",
                      "horizon", "latent_dim", "d_model", "n_heads", "fusion_layers", "mlp_ratio",
                      "motion_dim", "motion_hidden", "vocab_size", "lang_len", "head_hidden",
-                     "ensemble", "ensemble_hidden", "inverse_hidden"):
+                     "ensemble", "ensemble_hidden", "inverse_hidden", "action_modes"):
             _pos_int(name, getattr(self, name))
         _pos_int("history", self.history, lo=1)
         _pos_int("tracking_dim", self.tracking_dim, lo=0)

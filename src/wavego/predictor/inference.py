@@ -17,7 +17,9 @@ Raw outputs -> `Prediction` (`to_prediction`, shared by the torch and onnxruntim
   the same mode it *is* the measured height (no spurious posture event), after a proposed
   mode change the new mode's nominal height, else clipped to the mode's admissible heights;
 * action_entropy: Σ_c log(σ_c / σ_min) of the drive+posture Gaussian (its differential
-  entropy above the σ floor, so >= 0) plus the entropy of the mode distribution;
+  entropy above the σ floor, so >= 0) plus the entropy of the mode distribution, plus (with
+  a chunk-level action mixture) the entropy of the mixture weights; the drive is the mean
+  of the most probable mixture component;
 * disagreement: variance across the ensemble of latent heads, mean over D;
 * latent: the ensemble mean (H, D); extra cues: clearance (m), continuation probability,
   mode confidence.
@@ -43,7 +45,8 @@ from wavego.predictor.model import ModelInputs, WorldActionModel
 from wavego.robot_spec import DEFAULT_ROBOT, MODES, RobotSpec
 from wavego.types import Observation, Prediction
 
-OUTPUT_NAMES: tuple[str, ...] = ("latent", "act_mean", "act_log_std", "mode_logits", "cues")
+OUTPUT_NAMES: tuple[str, ...] = ("latent", "act_mean", "act_log_std", "mode_logits", "cues",
+                                 "act_logits")
 
 
 @dataclass(frozen=True)
@@ -131,12 +134,16 @@ def to_prediction(raw: Mapping[str, np.ndarray], ctx: PredictionContext, cfg: Mo
             posture[j] = min(max(p, lim.height[0]), lim.height[1])
     ent_act = (log_std.astype(np.float64) - np.log(cfg.action_std_min)).clip(min=0).sum(-1)
     ent_mode = -(prob * np.log(np.clip(prob, 1e-12, None))).sum(-1)
+    # the chunk-level mixture's choice is uncertain too: the entropy of its weights (0 for
+    # a single Gaussian), on every step of the chunk
+    mix = _softmax(raw["act_logits"][0].astype(np.float64)) if "act_logits" in raw else None
+    ent_mix = 0.0 if mix is None else float(-(mix * np.log(np.clip(mix, 1e-12, None))).sum())
     return Prediction(
         latent=latent.mean(axis=1).astype(np.float32),
         action=drive,
         posture=posture,
         mode=modes,
-        action_entropy=ent_act + ent_mode,
+        action_entropy=ent_act + ent_mode + ent_mix,
         disagreement=latent.var(axis=1).mean(axis=-1),
         extra={"clearance": _sigmoid(cues[:, 0].astype(np.float64)) * cfg.lidar_max_range,
                "continuation": _sigmoid(cues[:, 1].astype(np.float64)),

@@ -88,6 +88,20 @@ def _inverse(model: WorldActionModel, za: Tensor, zb: Tensor) -> Tensor:
     return out
 
 
+def mixture_nll(a_true: Tensor, means: Tensor, log_stds: Tensor, logits: Tensor,
+                valid: Tensor, weight: Tensor, log_std_min: float) -> Tensor:
+    """Chunk-level mixture NLL: -log Σ_k π_k Π_j N(a_j | μ_kj, σ_kj) over the valid steps,
+    per valid step and weighted like the single-Gaussian term (which it equals for M = 1).
+
+    a_true (B, H, 4); means, log_stds (B, M, H, 4); logits (B, M); valid (B, H); weight (B,).
+    """
+    zk = (a_true[:, None] - means) * torch.exp(-log_stds)  # (B, M, H, 4)
+    nll_k = (0.5 * zk.pow(2) + (log_stds - log_std_min)).sum(-1)  # (B, M, H)
+    chunk = (nll_k * valid[:, None]).sum(-1)  # (B, M)
+    neg = -torch.logsumexp(F.log_softmax(logits, dim=-1) - chunk, dim=-1)  # (B,)
+    return (neg * weight).sum() / (valid * weight[:, None]).sum().clamp(min=1e-6)
+
+
 def compute_losses(model: WorldActionModel, target: TargetEncoder, x: ModelInputs, y: Targets,
                    w: LossWeights, future_idx: Tensor, member_mask: Tensor | None = None
                    ) -> LossResult:
@@ -126,9 +140,13 @@ def compute_losses(model: WorldActionModel, target: TargetEncoder, x: ModelInput
 
     # action NLL (shifted to have minimum 0)
     log_std_min = model.head.log_std_min
-    z = (a_true - out.act_mean) * torch.exp(-out.act_log_std)
-    nll = (0.5 * z.pow(2) + (out.act_log_std - log_std_min)).sum(-1)  # (B, H)
-    l_action = _masked(nll, m)
+    if out.act_means is None or out.act_log_stds is None or out.act_logits is None:
+        z = (a_true - out.act_mean) * torch.exp(-out.act_log_std)
+        nll = (0.5 * z.pow(2) + (out.act_log_std - log_std_min)).sum(-1)  # (B, H)
+        l_action = _masked(nll, m)
+    else:
+        l_action = mixture_nll(a_true, out.act_means, out.act_log_stds, out.act_logits,
+                               y.valid.float(), y.weight, log_std_min)
 
     # mode cross-entropy
     ce = F.cross_entropy(out.mode_logits.flatten(0, 1), y.mode.flatten(), reduction="none")

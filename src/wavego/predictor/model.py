@@ -70,6 +70,12 @@ class ModelOutputs(NamedTuple):
     cues: Tensor  # (B, H, N_CUES) raw cue outputs
     z_hist: Tensor  # (B, T, D) online latents of the history frames
     motion: Tensor  # (B, 64) μ_t
+    # chunk-level action mixture (`ModelConfig.action_modes` = M): weights' logits (B, M)
+    # (zeros (B, 1) for M = 1); act_mean / act_log_std above are the component of largest
+    # weight; all components (B, M, H, 4) when M > 1, else None
+    act_logits: Tensor | None = None
+    act_means: Tensor | None = None
+    act_log_stds: Tensor | None = None
 
 
 # ---------------------------------------------------------------- building blocks
@@ -195,7 +201,7 @@ class JointHead(nn.Module):
         self.step = nn.Parameter(torch.zeros(cfg.horizon, dh))
         self.ln = nn.LayerNorm(dh)
         self.mlp = MLP(dh, 2 * dh, dh)
-        self.action = nn.Linear(dh, 2 * ACTION_DIM)
+        self.action = nn.Linear(dh, 2 * ACTION_DIM * cfg.action_modes)
         self.mode = nn.Linear(dh, N_MODES)
         self.cues = nn.Linear(dh, N_CUES)
         # the ensemble: member e is fc2_e(gelu(fc1_e(f))) -> Δz; fc1 of all members is one
@@ -211,7 +217,7 @@ class JointHead(nn.Module):
     def forward(self, g: Tensor, z_now: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
         f = g.unsqueeze(1) + self.step  # (B, H, dh)
         f = f + self.mlp(self.ln(f))  # (B, H, dh)
-        mean, raw_std = self.action(f).chunk(2, dim=-1)  # (B, H, 4) each
+        mean, raw_std = self.action(f).chunk(2, dim=-1)  # (B, H, 4·M) each
         log_std = self.log_std_min + F.softplus(raw_std + self.std_bias)  # σ >= σ_min
         b, h = f.shape[:2]
         u = F.gelu(self.ens1(f)).view(b, h, self.n_members, self.member_hidden)  # (B,H,E,eh)
@@ -256,6 +262,9 @@ class WorldActionModel(nn.Module):
         self.ln_pool = nn.LayerNorm(d)
         self.pool = nn.Linear(4 * d, cfg.head_hidden)
         self.head = JointHead(cfg)
+        # weights of the chunk-level action mixture (M > 1 only)
+        self.act_mix = nn.Linear(cfg.head_hidden, cfg.action_modes) \
+            if cfg.action_modes > 1 else None
         self.inverse = MLP(3 * cfg.latent_dim, cfg.inverse_hidden, ACTION_DIM)
         self.register_buffer("act_offset", torch.tensor(cfg.action_offset), persistent=False)
         self.register_buffer("act_scale", torch.tensor(cfg.action_scale), persistent=False)
@@ -342,7 +351,18 @@ class WorldActionModel(nn.Module):
         pooled = torch.cat([self.ln_pool(h).mean(1), task, mode, mot], dim=1)  # (B, 4d)
         gvec = self.pool(pooled)  # (B, head_hidden)
         latent, mean, log_std, mode_logits, cues = self.head(gvec, z_hist[:, -1])
-        return ModelOutputs(latent, mean, log_std, mode_logits, cues, z_hist, mu)
+        if self.act_mix is None:
+            return ModelOutputs(latent, mean, log_std, mode_logits, cues, z_hist, mu,
+                                gvec.new_zeros(b, 1))
+        n_mix, h_steps = cfg.action_modes, mean.shape[1]
+        means = mean.view(b, h_steps, n_mix, -1).transpose(1, 2)  # (B, M, H, 4)
+        log_stds = log_std.view(b, h_steps, n_mix, -1).transpose(1, 2)  # (B, M, H, 4)
+        logits = self.act_mix(gvec)  # (B, M)
+        pick = logits.argmax(dim=-1)[:, None, None, None].expand(b, 1, h_steps, means.shape[-1])
+        best = torch.gather(means, 1, pick)[:, 0]  # (B, H, 4) the most probable chunk
+        best_log_std = torch.gather(log_stds, 1, pick)[:, 0]
+        return ModelOutputs(latent, best, best_log_std, mode_logits, cues, z_hist, mu,
+                            logits, means, log_stds)
 
 
 def init_weights(model: nn.Module, generator: torch.Generator) -> None:

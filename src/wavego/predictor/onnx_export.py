@@ -25,7 +25,8 @@ from torch import Tensor, nn
 from wavego.predictor.model import ModelInputs, WorldActionModel
 
 INPUT_NAMES: tuple[str, ...] = ModelInputs._fields
-OUTPUT_NAMES: tuple[str, ...] = ("latent", "act_mean", "act_log_std", "mode_logits", "cues")
+OUTPUT_NAMES: tuple[str, ...] = ("latent", "act_mean", "act_log_std", "mode_logits", "cues",
+                                 "act_logits")
 ATOL = 1e-4  # max |onnxruntime - torch| over all raw outputs (float32)
 OPSET = 20
 

@@ -20,7 +20,7 @@ import math
 import platform
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -96,14 +96,20 @@ def fresh_state(cfg: TrainConfig) -> TrainState:
                       np.random.default_rng(cfg.seed))
 
 
-def init_from(st: TrainState, ckpt: str | Path, cfg: TrainConfig) -> None:
-    """Start from a trained checkpoint's weights (fine-tuning, e.g. a DAgger round): the
-    model architecture must match; optimiser, schedule and step start afresh."""
+def init_from(st: TrainState, ckpt: str | Path, cfg: TrainConfig) -> tuple[str, ...]:
+    """Start from a trained checkpoint's weights (fine-tuning, e.g. a DAgger round);
+    optimiser, schedule and step start afresh. The architecture must match, except that the
+    action head may gain mixture components (``action_modes``): its layers then keep their
+    fresh initialisation. Returns the names of the parameters not taken over."""
     src = load_checkpoint(ckpt)
-    if src.config.model != cfg.model:
+    if replace(src.config.model, action_modes=cfg.model.action_modes) != cfg.model:
         raise CheckpointError(ckpt, "its model config differs from the training config's")
-    st.model.load_state_dict(src.model.state_dict())
+    own = st.model.state_dict()
+    taken = {k: v for k, v in src.model.state_dict().items()
+             if k in own and own[k].shape == v.shape}
+    st.model.load_state_dict(taken, strict=False)
     st.target = TargetEncoder(st.model.obs)
+    return tuple(sorted(set(own) - set(taken)))
 
 
 def lr_at(cfg: TrainConfig, step: int) -> float:

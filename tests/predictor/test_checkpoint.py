@@ -17,7 +17,9 @@ from wavego.predictor.checkpoint import (
     WEIGHTS,
     CheckpointError,
     load_checkpoint,
+    read_safetensors,
     save_checkpoint,
+    write_safetensors,
 )
 from wavego.predictor.model import build_model
 from wavego.predictor.synthetic import synthetic_batch
@@ -85,3 +87,16 @@ def test_missing_manifest_is_refused(ckpt: Path) -> None:
     (ckpt / MANIFEST).unlink()
     with pytest.raises(CheckpointError, match="manifest"):
         load_checkpoint(ckpt)
+
+
+def test_a_header_length_starting_with_byte_0x80_is_no_pickle(tmp_path: Path) -> None:
+    """safetensors begins with its header length (u64 LE); a length of 128 mod 256 starts
+    the file with 0x80, the pickle protocol opcode — that file must still load."""
+    for pad in range(300):
+        path = tmp_path / "w.safetensors"
+        write_safetensors(path, {"w": torch.arange(3.0)}, {"pad": "x" * pad})
+        if path.read_bytes()[0] == 0x80:
+            break
+    else:
+        raise AssertionError("no padding gave a 0x80 first byte")
+    torch.testing.assert_close(read_safetensors(path, None)["w"], torch.arange(3.0))

@@ -1,7 +1,8 @@
-"""The main job on the embedded default: a short expert demo on the `id` suite that prints
+"""A short expert demo on the `id` suite that prints
 its measures and writes a picture.
 
-    wavego            # same as: wavego demo --n 5 --out out/demo.png
+    wavego demo       # same as: wavego demo --n 5 --out out/demo.png
+                      # (bare `wavego` runs the quick reproduction, `wavego reproduce --quick`)
 """
 
 from __future__ import annotations

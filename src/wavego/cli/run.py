@@ -36,7 +36,9 @@ def main(argv: Sequence[str]) -> int:
     p.add_argument("--episodes", type=Path, default=None, help="read episodes from this JSONL")
     p.add_argument("--predictor", default="reference", choices=PREDICTORS)
     p.add_argument("--selector", default="risk", choices=SELECTORS)
-    p.add_argument("--delta", type=float, default=0.2, help="risk budget δ (selector risk)")
+    p.add_argument("--delta", type=float, default=None,
+                   help="risk budget δ (selector risk); default: the calibrated value of the "
+                        "risk artifact when it applies, else 0.2")
     p.add_argument("--no-interrupt", action="store_true", help="disable pending-command "
                    "cancellation (the emergency stop stays on)")
     p.add_argument("--reasoner", default="builtin", choices=REASONERS,

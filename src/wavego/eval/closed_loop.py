@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -36,7 +37,7 @@ from wavego.executor import (
     RuntimeConfig,
     UncertaintyK,
 )
-from wavego.executor.protocols import Predictor, Reasoner
+from wavego.executor.protocols import Predictor, Reasoner, RiskEstimator
 from wavego.executor.selectors import RiskBudgetK
 from wavego.reasoner import BuiltinReasoner, BuiltinReasonerConfig, initial_task_state
 from wavego.reasoner.vlm import VLMConfig, VLMReasoner
@@ -48,9 +49,10 @@ from wavego.sim.reference_predictor import ReferencePredictor
 from wavego.sim.world import World
 from wavego.types import Command, CommandKind, Subgoal
 
-PREDICTORS: tuple[str, ...] = ("reference", "learned")
+PREDICTORS: tuple[str, ...] = ("reference", "learned", "action_only", "nwm_cem", "futurenav")
 DEFAULT_CHECKPOINT = "checkpoints/predictor"
 DEFAULT_GOAL_HEAD = "checkpoints/goal_head"
+DEFAULT_RISK_ARTIFACT = "checkpoints/risk"
 REASONERS: tuple[str, ...] = ("builtin", "vlm")
 SELECTORS: tuple[str, ...] = ("fixed4", "fixed8", "fixed16", "entropy", "uncertainty", "risk")
 RESULT_VERSION = 1
@@ -73,9 +75,11 @@ class RunConfig:
     predictor: str = "reference"
     selector: str = "risk"
     interruption: bool = True
-    delta: float = 0.2  # risk budget δ of RiskBudgetK
-    entropy_threshold: float = 1.0  # EntropyK θ (nats, on the reference predictor's scale)
-    uncertainty_threshold: float = 0.15  # UncertaintyK θ
+    # thresholds; None: the value chosen on `calib` in the risk artifact when it applies
+    # (learned predictor, same checkpoint), else the hand-set `FALLBACK_THRESHOLDS`
+    delta: float | None = None  # risk budget δ of RiskBudgetK
+    entropy_threshold: float | None = None  # EntropyK θ (nats)
+    uncertainty_threshold: float | None = None  # UncertaintyK θ
     seed: int = 0  # env reset seed (sensor noise)
     invalidation: Invalidation = Invalidation.FROZEN
     risk_weights: HeuristicWeights = field(default_factory=runner_risk_weights)
@@ -89,6 +93,9 @@ class RunConfig:
     # rollouts a goal cue (None: no cue, the reasoner falls back to image similarity)
     checkpoint: str = DEFAULT_CHECKPOINT
     goal_head: str | None = DEFAULT_GOAL_HEAD
+    # the calibrated risk model (`wavego calibrate`); used by selector "risk" when it was
+    # calibrated for this predictor checkpoint, else the untrained heuristic (None: always)
+    risk_artifact: str | None = DEFAULT_RISK_ARTIFACT
 
     def __post_init__(self) -> None:
         if self.predictor not in PREDICTORS:
@@ -102,17 +109,61 @@ class RunConfig:
             object.__setattr__(self, "invalidation", Invalidation(self.invalidation))
 
 
+FALLBACK_THRESHOLDS = {"delta": 0.2, "entropy_threshold": 1.0, "uncertainty_threshold": 0.15}
+
+
+def risk_artifact_for(config: RunConfig) -> Any:
+    """The calibrated risk artifact when it applies to this run's predictor, else None (no
+    artifact, the reference predictor, or a learned checkpoint it was not calibrated for —
+    then with a warning: re-run scripts/make_risk.sh)."""
+    if config.risk_artifact is None or config.predictor != "learned":
+        return None
+    path = Path(config.risk_artifact)
+    if not (path / "manifest.json").is_file():
+        return None
+    from wavego._atomic import sha256_file
+    from wavego.risk.artifact import load_risk_artifact
+
+    art = _cached(("risk", str(path)), lambda: load_risk_artifact(path))
+    ckpt = Path(config.checkpoint) / "manifest.json"
+    if not ckpt.is_file() or sha256_file(ckpt) != art.predictor_id:
+        warnings.warn(f"risk artifact {path} was calibrated for another predictor checkpoint "
+                      f"than {config.checkpoint}; using the untrained heuristic", stacklevel=2)
+        return None
+    return art
+
+
+def resolved_threshold(config: RunConfig, name: str) -> float:
+    """``config.<name>`` or, when None, the artifact's calibrated value or the fallback."""
+    value = getattr(config, name)
+    if value is not None:
+        return float(value)
+    art = risk_artifact_for(config)
+    return float(art.thresholds[name]) if art is not None else FALLBACK_THRESHOLDS[name]
+
+
+def make_risk_estimator(config: RunConfig) -> RiskEstimator:
+    """The calibrated estimator of the risk artifact when it applies, else the heuristic (a
+    fresh one per episode: the calibrated one keeps the previous scan)."""
+    art = risk_artifact_for(config)
+    if art is None:
+        return HeuristicRiskEstimator(config.risk_weights)
+    from wavego.risk.artifact import CalibratedRiskEstimator
+
+    return CalibratedRiskEstimator(art)
+
+
 def make_selector(config: RunConfig) -> PrefixSelector:
     """The prefix selector named by ``config.selector``."""
     name = config.selector
     if name.startswith("fixed"):
         return FixedK(int(name[len("fixed"):]))
     if name == "entropy":
-        return EntropyK(config.entropy_threshold)
+        return EntropyK(resolved_threshold(config, "entropy_threshold"))
     if name == "uncertainty":
-        return UncertaintyK(config.uncertainty_threshold)
+        return UncertaintyK(resolved_threshold(config, "uncertainty_threshold"))
     if name == "risk":
-        return RiskBudgetK(config.delta)
+        return RiskBudgetK(resolved_threshold(config, "delta"))
     raise ConfigError("selector", name, f"must be one of {SELECTORS}")
 
 
@@ -141,6 +192,29 @@ def make_predictor(config: RunConfig, world: World, episode: EpisodeSpec) -> Pre
 
         head = _cached(("goal", goal_path), lambda: GoalRecognizer(goal_path))
         return GoalCuedPredictor(learned, head)
+    if config.predictor in ("action_only", "nwm_cem", "futurenav"):  # docs/baselines.md
+        from wavego.baselines import (
+            DEFAULT_CHECKPOINTS,
+            MeasuredPredictor,
+            baseline_predictor,
+            load_baseline,
+        )
+
+        name = config.predictor
+        path = DEFAULT_CHECKPOINTS[name] if config.checkpoint == DEFAULT_CHECKPOINT else (
+            config.checkpoint)
+        # the loaded model is shared; the predictor is fresh (the CEM planner's rng restarts)
+        base: Predictor = baseline_predictor(_cached((name, path),
+                                                     lambda: load_baseline(path, name)))
+        if config.goal_head is not None:  # the same learned goal cue as "learned" gets
+            from wavego.predictor.cued import GoalCuedPredictor
+            from wavego.predictor.goal_head import GoalRecognizer
+
+            gpath = config.goal_head
+            base = GoalCuedPredictor(base, _cached(("goal", gpath), lambda: GoalRecognizer(gpath)))
+        if name == "nwm_cem":  # its measured compute per call is its simulated latency
+            return MeasuredPredictor(base, config.runtime.timing.predictor_latency)
+        return base
     raise ConfigError("predictor", config.predictor, f"must be one of {PREDICTORS}")
 
 
@@ -215,7 +289,7 @@ def run_episode(episode: EpisodeSpec, config: RunConfig, out_dir: str | Path,
                          interruption=config.interruption, terminal_mode=episode.terminal_mode)
     with JsonlAudit(audit_path) as jsonl:
         klog = CountingAudit(jsonl)
-        runtime = Runtime(predictor=inner, risk=HeuristicRiskEstimator(config.risk_weights),
+        runtime = Runtime(predictor=inner, risk=make_risk_estimator(config),
                           selector=make_selector(config), goal_image=first["goal_rgb"],
                           task_state=initial_task_state(episode.terminal_mode),
                           reasoner=make_reasoner(config), config=rcfg, audit=klog)
@@ -259,9 +333,11 @@ def _loop(env: ImageNavEnv, world: World, plant: SimPlant, runtime: Runtime,
 
 def _config_dict(config: RunConfig) -> dict[str, Any]:
     return {"predictor": config.predictor, "selector": config.selector,
-            "interruption": config.interruption, "delta": config.delta,
-            "entropy_threshold": config.entropy_threshold,
-            "uncertainty_threshold": config.uncertainty_threshold, "seed": config.seed,
+            "interruption": config.interruption,
+            # the thresholds in force (given, calibrated by the risk artifact, or fallback)
+            **{k: resolved_threshold(config, k) for k in FALLBACK_THRESHOLDS},
+            "risk_artifact": config.risk_artifact,
+            "risk_calibrated": risk_artifact_for(config) is not None, "seed": config.seed,
             "invalidation": config.invalidation.value,
             "risk_weights": asdict(config.risk_weights),
             "reasoner": asdict(config.reasoner), "reasoner_backend": config.reasoner_backend,

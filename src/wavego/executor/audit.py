@@ -195,16 +195,28 @@ def _record(row: dict[str, Any], where: tuple[str, int]) -> ExecutionRecord:
         k_selected=_get(row, "k_selected", int, where), selector=_get(row, "selector", str, where),
         authorized=_get(row, "authorized", bool, where), gate=gate, veto=veto,
         note=_get(row, "note", str, where), task_subgoal=_get(row, "task_subgoal", str, where),
-        extra={str(k): float(v) for k, v in _get(row, "extra", dict, where).items()},
+        extra=_extra(row, where),
     )
+
+
+def _extra(row: dict[str, Any], where: tuple[str, int]) -> dict[str, float]:
+    raw = _get(row, "extra", dict, where)
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+               for v in raw.values()):
+        raise AuditFileError(where[0], where[1], "extra", "values must be finite numbers")
+    return {str(k): float(v) for k, v in raw.items()}
 
 
 def read_audit(path: str | Path) -> list[ExecutionRecord]:
     """All records of an audit log; raises `AuditFileError` naming line and field."""
     out = []
     name = str(path)
-    with Path(path).open(encoding="utf-8") as fh:
-        for number, line in enumerate(fh, start=1):
+    with Path(path).open("rb") as fh:
+        for number, raw in enumerate(fh, start=1):
+            try:
+                line = raw.decode("utf-8")
+            except UnicodeDecodeError as err:
+                raise AuditFileError(name, number, "<line>", f"not UTF-8: {err.reason}") from None
             if not line.strip():
                 continue
             try:

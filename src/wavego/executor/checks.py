@@ -1,7 +1,8 @@
 """Per-tick runtime checks before every (re)publication of a drive command.
 
-Stale sensing, clearance along the swept footprint, changed task state and prediction
-residual, in that order: if sensing is stale the other checks would judge old data. The
+Stale sensing (too old, or a capture stamp older than one already seen: out-of-order
+delivery), clearance along the swept footprint, changed task state and prediction residual,
+in that order: if sensing is stale the other checks would judge old data. The
 first violation is the veto; all four outcomes are returned for the audit record.
 """
 
@@ -69,11 +70,22 @@ class RuntimeChecks:
         self._clearance = clearance
         self._freshness = freshness
         self._residual = residual
+        # the newest capture stamps seen (rgbd, lidar, proprio): a stamp that goes back
+        # below one already seen is out-of-order delivery, judged stale sensing
+        self._newest = (-math.inf, -math.inf, -math.inf)
+        self._ordered = True
+
+    def observe(self, obs: Observation) -> None:
+        """Note this tick's capture stamps; the runtime calls it on every observation."""
+        r, li, p = obs.rgbd_stamp, obs.lidar_stamp, obs.proprio.stamp
+        nr, nl, np_ = self._newest
+        self._ordered = r >= nr and li >= nl and p >= np_  # plain floats: per-tick cost
+        self._newest = (r, li, p) if self._ordered else (max(r, nr), max(li, nl), max(p, np_))
 
     def run(self, obs: Observation, inp: CheckInput, current_task: TaskState) -> tuple[
         VetoCode, GateOutcome
     ]:
-        ok_fresh = fresh(obs, self._freshness)
+        ok_fresh = self._ordered and fresh(obs, self._freshness)
         ok_clear = self._clearance.swept_clear(obs, inp.drive, inp.hold_left, inp.queue,
                                                inp.step_s)
         ok_task = inp.prediction.assumed_task.same_task(current_task)

@@ -6,9 +6,10 @@ adapter, a test device). The executor never imports an implementation.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 from wavego.robot_spec import Mode
 from wavego.types import F64, U8, Command, Observation, Prediction, TaskState
@@ -56,6 +57,27 @@ class Predictor(Protocol):
     simulated latency is `TimingConfig.predictor_latency`."""
 
     def predict(self, context: PredictionContext) -> Prediction | Mapping[str, object]: ...
+
+
+@runtime_checkable
+class SimulatedLatency(Protocol):
+    """A predictor that says how long its last call took in simulated time (s), None if it
+    does not know: a simulated slow model, a fault injector. The runtime then makes the
+    rollout available after that latency instead of `TimingConfig.predictor_latency`."""
+
+    @property
+    def simulated_latency(self) -> float | None: ...
+
+
+def call_latency(plugin: object, default: float) -> float:
+    """The simulated latency of the call just made to ``plugin``: its own finite, non-negative
+    `SimulatedLatency` when it offers one, else ``default``."""
+    if isinstance(plugin, SimulatedLatency):
+        value = plugin.simulated_latency
+        if isinstance(value, float | int) and not isinstance(value, bool) and (
+                math.isfinite(value) and value >= 0):
+            return float(value)
+    return default
 
 
 class RiskEstimator(Protocol):

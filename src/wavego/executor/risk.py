@@ -1,11 +1,13 @@
 """Conditional step risk r̂ (eq:step-risk), prefix risk R_t(k) (eq:prefix-risk), and an
 explicitly untrained heuristic risk estimator.
 
-The trained, calibrated risk model belongs to a later issue. Until it exists,
-`HeuristicRiskEstimator` combines the cues eq:step-risk names (world-model disagreement,
-action entropy, obstacle proximity, dynamic-scene evidence, mode status, sensor age) with
-hand-set weights so that `RiskBudgetK` runs end to end. Its numbers are not calibrated
-probabilities; no reported figure should rest on them.
+The trained, calibrated risk model is `wavego.risk.CalibratedRiskEstimator` (artifact
+``checkpoints/risk``, built by ``scripts/make_risk.sh``; docs/risk.md); the closed-loop runner
+uses it for the predictor checkpoint it was calibrated for. `HeuristicRiskEstimator` is the
+fallback for every other case: it combines the cues eq:step-risk names (world-model
+disagreement, action entropy, obstacle proximity, dynamic-scene evidence, mode status, sensor
+age) with hand-set weights so that `RiskBudgetK` runs end to end. Its numbers are not
+calibrated probabilities; no reported figure should rest on them.
 """
 
 from __future__ import annotations

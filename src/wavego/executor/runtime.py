@@ -31,6 +31,7 @@ from wavego.executor.clearance import ClearanceChecker
 from wavego.executor.config import RuntimeConfig
 from wavego.executor.counters import Counters
 from wavego.executor.gate import GateOutcome, TransitionGate
+from wavego.executor.ids import IdCounter
 from wavego.executor.prefix import PrefixStep, build_steps, prefix_validity
 from wavego.executor.protocols import (
     Action4,
@@ -39,6 +40,7 @@ from wavego.executor.protocols import (
     Predictor,
     Reasoner,
     RiskEstimator,
+    call_latency,
 )
 from wavego.executor.risk import check_step_risk
 from wavego.executor.selectors import PrefixSelector, Selection
@@ -99,25 +101,6 @@ class _Confirm:
 
 
 @dataclass
-class _Ids:
-    command: int = 0
-    prediction: int = 0
-    record: int = 0
-
-    def next_command(self) -> int:
-        self.command += 1
-        return self.command
-
-    def next_prediction(self) -> int:
-        self.prediction += 1
-        return self.prediction
-
-    def next_record(self) -> int:
-        self.record += 1
-        return self.record
-
-
-@dataclass
 class _RecordSpec:
     """What one audit record says, before it is stamped with ids and the observation."""
 
@@ -165,7 +148,7 @@ class Runtime:
         self._clearance = ClearanceChecker(robot, self.config.clearance)
         self._checks = RuntimeChecks(self._clearance, self.config.freshness, self.config.residual)
         self._gate = TransitionGate(robot, self.config.gate, self._clearance)
-        self._ids = _Ids()
+        self._ids = IdCounter()
         self._height: float | None = None
         self._prefix: _Prefix | None = None
         self._pending: _Pending | None = None
@@ -215,6 +198,7 @@ class Runtime:
         """One controller tick on the latest observation; returns the command to publish."""
         if self._height is None:
             self._height = obs.proprio.body_height
+        self._checks.observe(obs)
         refused = self._tasks.update(obs)
         if refused is not None:
             self._write(obs, _RecordSpec(CommandKind.STOP, True, VetoCode.TASKSTATE_MALFORMED,
@@ -484,7 +468,7 @@ class Runtime:
             raw = self._predictor.predict(ctx)
         except Exception as err:  # any predictor bug must fail closed, never crash the loop
             raw = _Raised(repr(err)[:200])
-        ready = obs.t + self.config.timing.predictor_latency
+        ready = obs.t + call_latency(self._predictor, self.config.timing.predictor_latency)
         self._pending = _Pending(ctx, pid, raw, ready)
 
     def _poll_prediction(self, obs: Observation) -> None:

@@ -54,6 +54,8 @@ def _sniff(path: Path) -> None:
                                     "never loaded; use a safetensors checkpoint folder")
     with open(path, "rb") as f:
         head = f.read(9)
+    if len(head) == 9 and head[8:9] == b"{":  # u64 header length, then the JSON header
+        return  # (a length byte of 0x80 is no pickle: test the safetensors layout first)
     if head[:1] == b"\x80" or head[:2] == b"PK":
         raise CheckpointError(path, "looks like a pickle / torch.save archive; refusing to load "
                                     "it (only safetensors weights are accepted)")

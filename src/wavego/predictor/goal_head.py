@@ -305,9 +305,10 @@ class GoalRecognizer:
         if depth is not None and depth.shape != rgb.shape[:2]:
             raise ShapeError("depth", depth.shape, f"must be (H, W) = {rgb.shape[:2]}")
         with torch.no_grad():
-            x = prepare_rgb(torch.from_numpy(rgb)[None], self.side)  # (1, 3, S, S)
+            # observations are read-only views: torch wants a writable buffer (copy: 12 kB)
+            x = prepare_rgb(torch.from_numpy(np.array(rgb))[None], self.side)  # (1, 3, S, S)
             d = prepare_depth(None if depth is None else torch.from_numpy(
-                np.asarray(depth, np.float32))[None], 1, self.side)  # (1, 2, S, S)
+                np.array(depth, np.float32))[None], 1, self.side)  # (1, 2, S, S)
             z = self.model.raw_from_features(self.model.encode(x), d, self._goal(goal_rgb))
             p = float(torch.sigmoid(self.model.calib[0] * z + self.model.calib[1])[0])
         return p if math.isfinite(p) else 0.0
@@ -315,6 +316,6 @@ class GoalRecognizer:
     def _goal(self, goal_rgb: np.ndarray) -> Tensor:
         """Goal features (1, 2w, S/4, S/4), cached while the goal image stays the same."""
         if self._goal_key is None or not np.array_equal(self._goal_key, goal_rgb):
-            g = prepare_rgb(torch.from_numpy(np.ascontiguousarray(goal_rgb))[None], self.side)
+            g = prepare_rgb(torch.from_numpy(np.array(goal_rgb))[None], self.side)
             self._goal_key, self._goal_feat = goal_rgb.copy(), self.model.encode(g)
         return self._goal_feat

@@ -307,8 +307,13 @@ def write_episodes(path: str | os.PathLike[str], specs: Iterable[EpisodeSpec]) -
 def read_episodes(path: str | os.PathLike[str]) -> list[EpisodeSpec]:
     """Read a JSONL episode file; any defect raises EpisodeFileError with line and field."""
     out = []
-    with open(path, encoding="utf-8") as f:
-        for line_no, line in enumerate(f, start=1):
+    with open(path, "rb") as f:
+        for line_no, raw in enumerate(f, start=1):
+            try:
+                line = raw.decode("utf-8")
+            except UnicodeDecodeError as e:
+                raise EpisodeFileError(str(path), line_no, "<bytes>", f"not UTF-8: {e.reason}"
+                                       ) from None
             if not line.strip():
                 continue
             try:

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Rebuild the shipped conditional-risk artifact checkpoints/risk/ (docs/risk.md) for the
+# current predictor checkpoint: on-policy risk-label collections of train, calib and the three
+# test suites, then `wavego calibrate` with its closed-loop δ / θ sweeps on calib episodes.
+# Run from the repository root with the venv active. WORKERS=2 (default) uses both cores;
+# about 15 minutes on 2 idle cores. Collections live under data/risk/<predictor hash>/, so
+# re-running after a crash resumes them, and a retrained predictor gets fresh folders.
+set -euo pipefail
+export OMP_NUM_THREADS=1
+W=${WORKERS:-2}
+CKPT=${CHECKPOINT:-checkpoints/predictor}
+OUT=${OUT:-checkpoints/risk}
+ID=$(sha256sum "$CKPT/manifest.json" | cut -c1-12)
+D=data/risk/$ID
+wavego risk collect --split train --episodes 100 --workers "$W" --checkpoint "$CKPT" --out "$D/train" --no-progress
+wavego risk collect --split calib --episodes 60 --workers "$W" --checkpoint "$CKPT" --out "$D/calib" --no-progress
+for s in id scene_ood dynamic_ood; do
+  wavego risk collect --split "$s" --episodes 16 --workers "$W" --checkpoint "$CKPT" --out "$D/$s" --no-progress
+done
+wavego calibrate --train "$D/train" --calib "$D/calib" \
+  --test "$D/id" --test "$D/scene_ood" --test "$D/dynamic_ood" \
+  --sweep-episodes 10 --workers "$W" --out "$OUT" --no-progress

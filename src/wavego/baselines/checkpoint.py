@@ -1,0 +1,93 @@
+"""Baseline checkpoints: the predictor's format with the method recorded.
+
+A folder ``model.safetensors`` + ``config.json`` (`BaselineConfig`) + ``manifest.json``
+(format tag, method, sha256 of both files, parameter count, training record). Loading checks
+both hashes and refuses a mismatch, a pickle, or a folder of another method; the weights go
+through `wavego.predictor.checkpoint.read_safetensors` (never unpickled).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from torch import nn
+
+from wavego._atomic import sha256_file
+from wavego.baselines.config import BaselineConfig
+from wavego.baselines.methods import build_model
+from wavego.predictor.checkpoint import (
+    CheckpointError,
+    read_safetensors,
+    write_safetensors,
+    write_text,
+)
+from wavego.predictor.model import n_params
+
+FORMAT = "wavego-baseline"
+VERSION = 1
+WEIGHTS, CONFIG, MANIFEST = "model.safetensors", "config.json", "manifest.json"
+
+
+@dataclass(frozen=True)
+class BaselineCheckpoint:
+    model: nn.Module  # eval mode
+    config: BaselineConfig
+    manifest: dict[str, Any]
+
+    @property
+    def method(self) -> str:
+        return self.config.method
+
+
+def save_baseline(out: str | Path, model: nn.Module, config: BaselineConfig,
+                  record: dict[str, Any] | None = None) -> Path:
+    """Write the checkpoint folder ``out``; the manifest is written last."""
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    files = {
+        WEIGHTS: write_safetensors(folder / WEIGHTS, dict(model.state_dict()),
+                                   metadata={"format": FORMAT, "method": config.method}),
+        CONFIG: write_text(folder / CONFIG, config.to_json()),
+    }
+    manifest = {"format": FORMAT, "version": VERSION, "method": config.method, "files": files,
+                "n_params": n_params(model), "training": record or {}}
+    write_text(folder / MANIFEST, json.dumps(manifest, indent=2, sort_keys=True))
+    return folder
+
+
+def load_baseline(path: str | Path, method: str | None = None) -> BaselineCheckpoint:
+    """The model of a baseline checkpoint folder after every hash check.
+
+    ``method``: when given, a checkpoint of another method is refused.
+    """
+    folder = Path(path)
+    mpath = folder / MANIFEST
+    if not mpath.is_file():
+        raise CheckpointError(folder, f"no {MANIFEST}: not a baseline checkpoint folder")
+    try:
+        manifest: dict[str, Any] = json.loads(mpath.read_text())
+    except json.JSONDecodeError as err:
+        raise CheckpointError(mpath, f"malformed manifest JSON: {err}") from None
+    if manifest.get("format") != FORMAT or manifest.get("version") != VERSION:
+        raise CheckpointError(mpath, f"format {manifest.get('format')!r} version "
+                                     f"{manifest.get('version')!r}; expected {FORMAT!r} {VERSION}")
+    files = manifest.get("files")
+    if not isinstance(files, dict) or set(files) != {WEIGHTS, CONFIG}:
+        raise CheckpointError(mpath, f"'files' must hash exactly {WEIGHTS} and {CONFIG}")
+    cpath = folder / CONFIG
+    if not cpath.is_file() or sha256_file(cpath) != files[CONFIG]:
+        raise CheckpointError(cpath, "missing or sha256 mismatch with the manifest; refusing")
+    config = BaselineConfig.from_json(cpath.read_text())
+    if method is not None and config.method != method:
+        raise CheckpointError(folder, f"holds method {config.method!r}, expected {method!r}")
+    state = read_safetensors(folder / WEIGHTS, files[WEIGHTS])
+    model = build_model(config, seed=0)
+    missing, unexpected = model.load_state_dict(state, strict=False)
+    if missing or unexpected:
+        raise CheckpointError(folder / WEIGHTS, f"weights do not fit the config: missing "
+                                                f"{list(missing)[:3]}, unexpected {unexpected[:3]}")
+    model.eval()
+    return BaselineCheckpoint(model, config, manifest)

@@ -1,0 +1,259 @@
+"""Train a baseline: the joint predictor's trainer discipline for other models and losses.
+
+Same sampling (stratified ``data.sample``, unweighted loss), schedule (`lr_at`: warm-up then
+cosine to 10 %), AdamW groups, gradient clipping, EMA target encoder (methods with a
+future-latent term), future-frame subsets and validation on held-out scenes as
+`wavego.predictor.train`, and the same determinism: one ``torch.Generator`` and one
+``np.random.Generator`` seeded from ``TrainConfig.seed``. Every ``ckpt_every`` steps the
+training state is written atomically to ``OUT/train_state/`` so ``resume=True`` continues an
+interrupted run to the bit-identical result. On completion: the checkpoint folder
+(`save_baseline`) and ``OUT/curves.png``.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm import tqdm
+
+from wavego.baselines.checkpoint import MANIFEST, save_baseline
+from wavego.baselines.config import TERMS_USED, BaselineConfig
+from wavego.baselines.methods import build_model, method_loss, uses_target
+from wavego.errors import ConfigError
+from wavego.predictor.checkpoint import (
+    CheckpointError,
+    read_safetensors,
+    write_safetensors,
+    write_text,
+)
+from wavego.predictor.losses import TargetEncoder
+from wavego.predictor.model import ObsEncoder, n_params
+from wavego.predictor.tensors import batch_inputs, batch_targets
+from wavego.predictor.train import Sampler, TrainResult, lr_at
+
+STATE_DIR, STATE_JSON, CURVES = "train_state", "state.json", "curves.png"
+
+
+@dataclass
+class _State:
+    model: nn.Module
+    target: TargetEncoder | None
+    opt: torch.optim.Optimizer
+    gen: torch.Generator
+    rng: np.random.Generator
+    step: int = 0
+    wall_s: float = 0.0
+    history: list[dict[str, float]] = field(default_factory=list)
+    val_history: list[dict[str, float]] = field(default_factory=list)
+
+
+def _obs_encoder(model: nn.Module) -> ObsEncoder:
+    enc = getattr(model, "obs", None)
+    if not isinstance(enc, ObsEncoder):
+        raise ConfigError("model", type(model).__name__, "has no E_obs for the EMA target")
+    return enc
+
+
+def _fresh(cfg: BaselineConfig) -> _State:
+    t = cfg.train
+    gen = torch.Generator().manual_seed(t.seed)
+    model = build_model(cfg, int(torch.randint(0, 2**31 - 1, (1,), generator=gen)))
+    target = TargetEncoder(_obs_encoder(model)) if uses_target(cfg) else None
+    decay = [p for p in model.parameters() if p.ndim >= 2]
+    rest = [p for p in model.parameters() if p.ndim < 2]
+    opt = torch.optim.AdamW([{"params": decay, "weight_decay": t.weight_decay},
+                             {"params": rest, "weight_decay": 0.0}], lr=t.lr, betas=(0.9, 0.98))
+    return _State(model, target, opt, gen, np.random.default_rng(t.seed))
+
+
+def _save_state(folder: Path, st: _State, cfg: BaselineConfig) -> None:
+    d = folder / STATE_DIR
+    d.mkdir(parents=True, exist_ok=True)
+    tensors = {f"model.{k}": v for k, v in st.model.state_dict().items()}
+    if st.target is not None:
+        tensors.update({f"target.{k}": v for k, v in st.target.state_dict().items()})
+    osd = st.opt.state_dict()
+    for idx, slots in osd["state"].items():
+        for key, val in slots.items():
+            tensors[f"optim.{idx}.{key}"] = torch.as_tensor(val)
+    tensors["rng.torch"] = st.gen.get_state()
+    name = f"state-{st.step:07d}.safetensors"
+    sha = write_safetensors(d / name, tensors)
+    meta = {"file": name, "sha256": sha, "step": st.step, "wall_s": st.wall_s,
+            "config": cfg.to_dict(), "param_groups": osd["param_groups"],
+            "rng_numpy": st.rng.bit_generator.state, "history": st.history,
+            "val_history": st.val_history}
+    write_text(d / STATE_JSON, json.dumps(meta))
+    for old in d.glob("state-*.safetensors"):
+        if old.name != name:
+            old.unlink()
+
+
+def _load_state(folder: Path, cfg: BaselineConfig) -> _State | None:
+    path = folder / STATE_DIR / STATE_JSON
+    if not path.is_file():
+        return None
+    meta = json.loads(path.read_text())
+    if BaselineConfig.from_dict(meta["config"]) != cfg:
+        raise ConfigError("config", str(path), "differs from the config of the interrupted run; "
+                          "resume with the same config or start a fresh --out")
+    tensors = read_safetensors(folder / STATE_DIR / meta["file"], meta["sha256"])
+    st = _fresh(cfg)
+    st.model.load_state_dict({k[6:]: v for k, v in tensors.items() if k.startswith("model.")})
+    if st.target is not None:
+        st.target.load_state_dict({k[7:]: v for k, v in tensors.items()
+                                   if k.startswith("target.")})
+    slots: dict[int, dict[str, torch.Tensor]] = {}
+    for k, v in tensors.items():
+        if k.startswith("optim."):
+            _, idx, key = k.split(".", 2)
+            slots.setdefault(int(idx), {})[key] = v
+    groups = meta["param_groups"]
+    for g in groups:
+        g["betas"] = tuple(g["betas"])
+    st.opt.load_state_dict({"state": slots, "param_groups": groups})
+    st.gen.set_state(tensors["rng.torch"])
+    st.rng.bit_generator.state = meta["rng_numpy"]
+    st.step, st.wall_s = int(meta["step"]), float(meta["wall_s"])
+    st.history, st.val_history = meta["history"], meta["val_history"]
+    return st
+
+
+def _step(st: _State, cfg: BaselineConfig, data: Sampler) -> dict[str, float]:
+    t = cfg.train
+    st.model.train()
+    batch = data.sample(st.rng, t.batch_size)
+    x, y = batch_inputs(batch), batch_targets(batch)
+    y = y._replace(weight=torch.ones_like(y.weight))  # sampling already applied the weights
+    future_idx = torch.randperm(t.model.horizon, generator=st.gen)[: t.future_steps].sort().values
+    for g in st.opt.param_groups:
+        g["lr"] = lr_at(t, st.step)
+    loss, logs = method_loss(st.model, st.target, x, y, cfg, future_idx)
+    st.opt.zero_grad(set_to_none=True)
+    loss.backward()  # type: ignore[no-untyped-call]
+    gnorm = torch.nn.utils.clip_grad_norm_(st.model.parameters(), t.grad_clip)
+    st.opt.step()
+    if st.target is not None:
+        st.target.update(_obs_encoder(st.model), t.ema_decay)
+    st.step += 1
+    return {**logs, "grad_norm": float(gnorm), "lr": lr_at(t, st.step - 1)}
+
+
+@torch.no_grad()
+def _validate(st: _State, cfg: BaselineConfig, data: Sampler) -> dict[str, float]:
+    """Mean losses on fixed held-out batches (training mode, no gradient: the FutureNav
+    auxiliary layer runs so its term is validated too; nothing else depends on the mode)."""
+    t = cfg.train
+    st.model.train()
+    rng = np.random.default_rng([t.seed, 0x7A1])
+    idx = torch.arange(t.model.horizon)
+    acc: dict[str, float] = {}
+    for _ in range(t.val_batches):
+        batch = data.sample(rng, t.batch_size)
+        x, y = batch_inputs(batch), batch_targets(batch)
+        y = y._replace(weight=torch.ones_like(y.weight))
+        for k, v in method_loss(st.model, st.target, x, y, cfg, idx)[1].items():
+            acc[k] = acc.get(k, 0.0) + v / t.val_batches
+    return acc
+
+
+def _mean(rows: list[dict[str, float]]) -> dict[str, float]:
+    return {k: float(np.mean([r[k] for r in rows])) for k in (rows[0] if rows else ())}
+
+
+def train_baseline(cfg: BaselineConfig, data: Sampler, val: Sampler | None, out: str | Path,
+                   resume: bool = False, progress: bool = True, stop_after: int | None = None,
+                   record: dict[str, Any] | None = None, keep_state: bool = False
+                   ) -> TrainResult:
+    """Train ``cfg.method`` to ``cfg.train.steps`` and write the checkpoint folder ``out``."""
+    t = cfg.train
+    torch.set_num_threads(t.num_threads)
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    st = _load_state(folder, cfg) if resume else None
+    if st is None:
+        if resume and (folder / MANIFEST).is_file():
+            raise CheckpointError(folder, "already complete (no training state to resume)")
+        st = _fresh(cfg)
+    window: list[dict[str, float]] = []
+    bar = tqdm(total=t.steps, initial=st.step, disable=not progress, unit="step",
+               desc=f"train {cfg.method}", dynamic_ncols=True)
+    t_last = time.perf_counter()
+    while st.step < t.steps:
+        window.append(_step(st, cfg, data))
+        now = time.perf_counter()
+        st.wall_s += now - t_last
+        t_last = now
+        bar.update(1)
+        if st.step % t.log_every == 0 or st.step == t.steps:
+            row = {"step": float(st.step), **_mean(window)}
+            st.history.append(row)
+            window = []
+            bar.set_postfix(loss=f"{row['loss']:.3f}")
+        if val is not None and (st.step % t.val_every == 0 or st.step == t.steps):
+            st.val_history.append({"step": float(st.step), **_validate(st, cfg, val)})
+            t_last = time.perf_counter()  # validation time is not training time
+        if st.step % t.ckpt_every == 0 or st.step == t.steps:
+            _save_state(folder, st, cfg)
+            t_last = time.perf_counter()
+        if stop_after is not None and st.step >= stop_after:
+            break
+    bar.close()
+    done = st.step >= t.steps
+    final = {k: v for k, v in st.history[-1].items() if k != "step"} if st.history else {}
+    last_val = dict(st.val_history[-1]) if st.val_history else {}
+    sps = st.step * t.batch_size / max(st.wall_s, 1e-9)
+    if done:
+        rec = {**(record or {}), "method": cfg.method, "seed": t.seed, "steps": st.step,
+               "batch_size": t.batch_size, "samples_seen": st.step * t.batch_size,
+               "wall_s": round(st.wall_s, 1), "samples_per_s": round(sps, 1),
+               "final_train": final, "final_val": last_val, "n_params": n_params(st.model),
+               "torch": torch.__version__, "threads": t.num_threads,
+               "machine": platform.processor() or platform.machine(),
+               "loss_terms": sorted(TERMS_USED[cfg.method])}
+        save_baseline(folder, st.model, cfg, rec)
+        plot_curves(folder / CURVES, st.history, st.val_history, cfg.method)
+        if not keep_state:
+            for f in (folder / STATE_DIR).glob("*"):
+                f.unlink()
+            (folder / STATE_DIR).rmdir()
+    return TrainResult(folder, st.step, st.wall_s, sps, final, last_val, done)
+
+
+def plot_curves(path: Path, history: list[dict[str, float]],
+                val_history: list[dict[str, float]], title: str) -> None:
+    """One panel per logged quantity (train and held-out-scene validation)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = [k for k in (history[0] if history else {}) if k not in ("step", "lr", "grad_norm")]
+    cols = 3
+    rows_n = max(1, -(-len(keys) // cols))
+    fig, axes = plt.subplots(rows_n, cols, figsize=(14, 3.3 * rows_n), squeeze=False)
+    for ax in axes.flat[len(keys):]:
+        ax.axis("off")
+    for ax, key in zip(axes.flat, keys, strict=False):
+        for rows, label in ((history, "train"), (val_history, "val (held-out scenes)")):
+            pts = [(r["step"], r[key]) for r in rows if key in r]
+            if pts:
+                ax.plot(*zip(*pts, strict=True), label=label)
+        ax.set_title(key)
+        if key != "mode_acc" and all(r.get(key, 1.0) > 0 for r in history):
+            ax.set_yscale("log")
+        ax.set_xlabel("step")
+        ax.grid(alpha=0.3)
+    axes.flat[0].legend()
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)

@@ -1,0 +1,134 @@
+"""The methods and execution rules the benchmark compares, by name, as `RunConfig` values.
+
+    from wavego.eval.methods import method_config
+    config = method_config("wavego")        # learned predictor + risk selector + interruption
+
+Main-results rows (Table main-results): ``wavego`` (learned predictor, calibrated-risk
+selector, interruption), ``navwam`` (the same learned joint world–action predictor with fixed
+K = 8 and interruption: the paper's NavWAM-style row equals its fixed-K = 8 row), and the
+baselines ``action_only``, ``nwm_cem``, ``futurenav`` (each its own predictor, fixed K = 8,
+interruption on). Ablation rows (Table ablations) all use the one frozen learned predictor;
+``fixed8`` is ``navwam`` and ``full`` is ``wavego``, so the harness runs each once.
+
+A method whose predictor is not registered in `closed_loop.PREDICTORS`, or whose checkpoint
+folder has no ``manifest.json``, raises `ConfigError` saying which command trains it; the
+reproduction then marks its rows as not run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+from wavego.errors import ConfigError
+from wavego.eval import closed_loop
+from wavego.eval.closed_loop import DEFAULT_CHECKPOINT, DEFAULT_GOAL_HEAD, RunConfig
+
+
+@dataclass(frozen=True)
+class Method:
+    """One row's execution: predictor, selector, interruption, and where its weights live."""
+
+    name: str
+    label: str  # as the paper's table names it
+    predictor: str
+    selector: str
+    interruption: bool
+    checkpoint: str | None  # None: nothing to load (the privileged reference predictor)
+    train_hint: str  # the command that makes the checkpoint
+
+    def __post_init__(self) -> None:
+        if self.selector not in closed_loop.SELECTORS:
+            raise ConfigError("selector", self.selector,
+                              f"must be one of {closed_loop.SELECTORS}")
+
+
+RISK_ARTIFACT = "checkpoints/risk"
+_TRAIN_LEARNED = ("wavego train --config configs/predictor_default.json --data data/train "
+                  "--out checkpoints/predictor/")
+
+
+def _learned(name: str, label: str, selector: str, interruption: bool = True) -> Method:
+    return Method(name, label, "learned", selector, interruption, DEFAULT_CHECKPOINT,
+                  _TRAIN_LEARNED)
+
+
+def _baseline(name: str, label: str) -> Method:
+    return Method(name, label, name, "fixed8", True, f"checkpoints/{name}",
+                  f"wavego train --method {name} --out checkpoints/{name}/")
+
+
+METHODS: dict[str, Method] = {m.name: m for m in (
+    _baseline("action_only", "Action-only control"),
+    _baseline("nwm_cem", "NWM + CEM"),
+    _baseline("futurenav", "FutureNav-style auxiliary WM"),
+    _learned("navwam", "NavWAM-style joint W–A", "fixed8"),
+    _learned("wavego", "WAVE-Go", "risk"),
+    # ablation-only rows (the rest of Table ablations reuses navwam and wavego)
+    _learned("fixed4", "Fixed K=4", "fixed4"),
+    _learned("fixed16", "Fixed K=16", "fixed16"),
+    _learned("entropy", "Action entropy only", "entropy"),
+    _learned("uncertainty", "World uncertainty only", "uncertainty"),
+    _learned("risk_nointerrupt", "Calibrated risk", "risk", interruption=False),
+    # the privileged reference predictor (plans on the true map): a test device and an upper
+    # reference, never a compared method
+    Method("oracle", "Reference predictor (privileged)", "reference", "risk", True, None, ""),
+)}
+
+MAIN_METHODS: tuple[str, ...] = ("action_only", "nwm_cem", "futurenav", "navwam", "wavego")
+# (row label, method that runs it) in the paper's order
+ABLATIONS: tuple[tuple[str, str], ...] = (
+    ("Fixed K=4", "fixed4"), ("Fixed K=8", "navwam"), ("Fixed K=16", "fixed16"),
+    ("Action entropy only", "entropy"), ("World uncertainty only", "uncertainty"),
+    ("Calibrated risk", "risk_nointerrupt"), ("Full WAVE-Go", "wavego"),
+)
+EVAL_SUITES: tuple[str, ...] = ("id", "scene_ood", "dynamic_ood")
+
+
+def get_method(name: str) -> Method:
+    if name not in METHODS:
+        raise ConfigError("method", name, f"must be one of {tuple(METHODS)}")
+    return METHODS[name]
+
+
+def method_config(name: str, root: str | Path = ".", seed: int = 0) -> RunConfig:
+    """The `RunConfig` of method ``name``; checkpoints are resolved under ``root``.
+
+    Raises `ConfigError` (field ``checkpoint`` or ``predictor``) when the method cannot run
+    here: the message names the command that makes what is missing."""
+    m = get_method(name)
+    if m.predictor not in closed_loop.PREDICTORS:
+        raise ConfigError("predictor", m.predictor,
+                          f"not available in this build (known: {closed_loop.PREDICTORS}); "
+                          f"it comes with its checkpoint: {m.train_hint}")
+    base = Path(root)
+    if m.checkpoint is None:
+        return RunConfig(predictor=m.predictor, selector=m.selector,
+                         interruption=m.interruption, seed=seed, goal_head=None)
+    ckpt = base / m.checkpoint
+    if not (ckpt / "manifest.json").is_file():
+        raise ConfigError("checkpoint", str(ckpt),
+                          f"checkpoint missing, train it with `{m.train_hint}`")
+    head = base / DEFAULT_GOAL_HEAD
+    goal_head = str(head) if (head / "manifest.json").is_file() else None
+    config = RunConfig(predictor=m.predictor, selector=m.selector,
+                       interruption=m.interruption, seed=seed, checkpoint=str(ckpt),
+                       goal_head=goal_head)
+    if "risk_artifact" in {f.name for f in dataclasses.fields(RunConfig)}:
+        # the calibrated risk model (`wavego calibrate`), resolved under the same root; the
+        # runner falls back to its heuristic where it is absent or was made for another model
+        config = dataclasses.replace(config, risk_artifact=str(base / RISK_ARTIFACT))
+    return config
+
+
+def availability(root: str | Path = ".") -> dict[str, str | None]:
+    """For each method: None if it can run here, else why not (the ConfigError text)."""
+    out: dict[str, str | None] = {}
+    for name in METHODS:
+        try:
+            method_config(name, root)
+            out[name] = None
+        except ConfigError as err:
+            out[name] = str(err)
+    return out

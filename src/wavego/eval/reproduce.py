@@ -1,0 +1,241 @@
+"""`wavego reproduce`: every table and probe of the paper's evaluation into one report folder.
+
+    reproduce("runs/reproduce", quick=True, workers=2)
+
+Runs (each a resumable run folder under ``OUT/runs/<suite>/<method>``): Table main-results
+(five methods × three suites), Table ablations (the seven execution rules on ``id``; ``fixed8``
+is the NavWAM-style run and ``full`` the WAVE-Go run, run once), the stopping probes, the long
+multi-goal episode, and the calibration report of the risk model (copied when present). All
+episodes of every run share one worker pool and one progress bar with ETA. Methods that cannot
+run here (checkpoint missing, predictor not built) are listed as not run. Episodes come from
+the committed ``episodes/<suite>.jsonl`` (99 each), the first N of them.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from wavego._atomic import sha256_file, write_json, write_text
+from wavego.errors import ConfigError
+from wavego.eval.harness import PreparedRun, finish, prepare, run_prepared
+from wavego.eval.long_episode import make_legs, run_long_episode
+from wavego.eval.methods import ABLATIONS, EVAL_SUITES, MAIN_METHODS, method_config
+from wavego.eval.report import Results, write_report
+from wavego.eval.runs import git_commit
+from wavego.eval.stopping import cancellation_probes, settling_trials, summarize_cancellation
+from wavego.sim.episodes import EpisodeSpec, make_suite, read_episodes
+
+SUITE_SIZE = 99
+SUITE_SEED = 0
+
+
+@dataclass(frozen=True)
+class Sizes:
+    episodes: int  # per suite and method
+    probes: int  # scheduled invalidations per (K, interruption)
+    goals: int  # of the long episode
+    n_boot: int
+
+    def __post_init__(self) -> None:
+        for name in ("episodes", "probes", "goals", "n_boot"):
+            if getattr(self, name) < 1:
+                raise ConfigError(name, getattr(self, name), "must be >= 1")
+        if self.episodes > SUITE_SIZE:
+            raise ConfigError("episodes", self.episodes, f"a suite holds {SUITE_SIZE}")
+
+
+FULL = Sizes(episodes=99, probes=18, goals=8, n_boot=1000)
+QUICK = Sizes(episodes=4, probes=6, goals=2, n_boot=300)
+
+
+def load_suite(suite: str, n: int, root: str | Path = ".") -> tuple[list[EpisodeSpec],
+                                                                   str | None]:
+    """The first ``n`` episodes of ``suite`` and the sha256 of the file they came from."""
+    path = Path(root) / "episodes" / f"{suite}.jsonl"
+    if path.is_file():
+        return read_episodes(path)[:n], sha256_file(path)
+    return make_suite(suite, n, SUITE_SEED), None  # a stream: the first n of the 99
+
+
+def plan() -> list[tuple[str, str]]:
+    """(suite, method) of every run, main results first."""
+    runs = [(s, m) for s in EVAL_SUITES for m in MAIN_METHODS]
+    runs += [("id", m) for _, m in ABLATIONS if ("id", m) not in runs]
+    return runs
+
+
+def find_calibration(root: str | Path = ".") -> Path | None:
+    base = Path(root) / "checkpoints"
+    first = base / "risk" / "calibration.md"
+    if first.is_file():
+        return first
+    found = sorted(base.glob("*/calibration.md")) if base.is_dir() else []
+    return found[0] if found else None
+
+
+def reproduce(out: str | Path, *, quick: bool = False, sizes: Sizes | None = None,
+              workers: int | None = None, backend: str = "process",
+              address: str | None = None, root: str | Path = ".", docs: str | Path | None = None,
+              progress: bool = True, argv: str = "") -> Path:
+    """Run everything and write the report; returns the path of report.md."""
+    sz = sizes or (QUICK if quick else FULL)
+    out_p = Path(out)
+    out_p.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    timing: dict[str, float] = {}
+    not_run: dict[str, str] = {}
+    prepared: list[PreparedRun] = []
+    suites = {s: load_suite(s, sz.episodes, root) for s in EVAL_SUITES}
+    for suite, method in plan():
+        if method in not_run:
+            continue
+        episodes, sha = suites[suite]
+        try:
+            prepared.append(prepare(method, episodes, out_p / "runs" / suite / method,
+                                    root=root, episodes_sha256=sha))
+        except ConfigError as err:
+            not_run[method] = str(err)
+    total = sum(len(r.ids) for r in prepared)
+    todo = sum(len(r.tasks) for r in prepared)
+    with tqdm(total=total, initial=total - todo, desc="episodes", unit="ep",
+              disable=not progress, dynamic_ncols=True) as bar:
+        t0 = time.perf_counter()
+        run_prepared(prepared, workers=workers, backend=backend, address=address, bar=bar)
+        timing["episodes_s"] = time.perf_counter() - t0
+    timing["episodes_run"] = float(todo)
+    timing["episodes_resumed"] = float(total - todo)
+    rows = {(r.suite, r.method): finish(r, sz.n_boot) for r in prepared}
+
+    t0 = time.perf_counter()
+    settle = [s.to_dict() for s in settling_trials()]
+    probes = cancellation_probes(sz.probes)
+    timing["probes_s"] = time.perf_counter() - t0
+    write_json(out_p / "stopping.json", {"settling": settle,
+                                         "cancellation": [p.to_dict() for p in probes]})
+
+    t0 = time.perf_counter()
+    long = _long(out_p, sz, root)
+    timing["long_episode_s"] = time.perf_counter() - t0
+
+    calib = find_calibration(root)
+    calib_link = None
+    if calib is not None:
+        shutil.copyfile(calib, out_p / "calibration.md")
+        calib_link = "calibration.md"
+    timing["total_s"] = time.perf_counter() - t_start
+    res = Results(rows=rows, not_run=not_run, settling=settle,
+                  cancellation=[p.to_dict() for p in probes],
+                  cancellation_summary=summarize_cancellation(probes), long_episode=long,
+                  calibration=calib_link, sizes={**asdict(sz), "probes": sz.probes},
+                  timing=timing, n_boot=sz.n_boot)
+    extra = _trajectory(out_p, long, root)
+    report = write_report(res, out_p, _header(res, quick, workers, backend, argv),
+                          extra_figures=extra)
+    if docs is not None:
+        _to_docs(out_p, Path(docs))
+    _print_summary(res)
+    return report
+
+
+def _long(out: Path, sz: Sizes, root: str | Path) -> dict[str, Any]:
+    try:
+        config = method_config("wavego", root)
+    except ConfigError as err:
+        return {"error": str(err)}
+    base = load_suite("id", 1, root)[0][0]  # the first id episode is leg 0
+    legs = make_legs(base, sz.goals, np.random.default_rng([SUITE_SEED, 0x10]))
+    summary = run_long_episode(legs, config, out / "long_episode")
+    summary["legs_spec"] = [leg.to_dict() for leg in legs]
+    write_json(out / "long_episode" / "summary.json", summary)
+    return summary
+
+
+def _trajectory(out: Path, long: dict[str, Any], root: str | Path) -> list[str]:
+    """A top-down map of the long episode with its driven trajectory."""
+    if "trace" not in long:
+        return []
+    import matplotlib.pyplot as plt
+
+    from wavego.sim.episodes import spec_from_dict
+    from wavego.sim.figure import draw_map
+
+    legs = [spec_from_dict(d) for d in long["legs_spec"]]
+    fig, ax = plt.subplots(figsize=(6, 6))
+    draw_map(ax, legs[0].scene(), legs[0], driven=np.asarray(long["trace"]))
+    for i, leg in enumerate(legs):
+        ax.annotate(f"G{i}", leg.goal, color="black", fontsize=9, weight="bold")
+    ax.set_title(f"long episode: {long['reached']}/{long['goals']} goals")
+    fig.tight_layout()
+    fig.savefig(out / "long_episode.png", dpi=110)
+    plt.close(fig)
+    return ["long_episode.png"]
+
+
+def _header(res: Results, quick: bool, workers: int | None, backend: str, argv: str) -> str:
+    g = git_commit()
+    t = res.timing
+    n = int(t.get("episodes_run", 0))
+    rate = n / t["episodes_s"] if n and t.get("episodes_s") else None
+    lines = [
+        "# Reproduction report", "",
+        f"Generated by `{argv or 'wavego reproduce'}` — do not edit by hand. "
+        f"Mode: {'QUICK (fewer episodes than the paper)' if quick else 'full'}. "
+        f"Commit {g['commit']}{' (working tree modified)' if g['dirty'] else ''}.", "",
+        f"Sizes: {res.sizes['episodes']} episodes per suite and method (paper: 99), "
+        f"{res.sizes['probes']} scheduled-invalidation probes per (K, interruption) "
+        f"(paper: 18), 9 settling trials, a long episode of {res.sizes['goals']} goals, "
+        f"{res.n_boot} bootstrap resamples.", "",
+        f"Wall time: {t.get('total_s', 0):.0f} s in all; {n} episodes run in "
+        f"{t.get('episodes_s', 0):.0f} s"
+        + (f" ({int(t['episodes_resumed'])} more resumed from an earlier call)"
+           if t.get("episodes_resumed") else "")
+        + (f" ({rate:.2f} episodes/s, backend {backend}, workers {workers or 'all cores'})"
+           if rate else "")
+        + f"; probes {t.get('probes_s', 0):.0f} s; long episode "
+        f"{t.get('long_episode_s', 0):.0f} s. Timings were taken on a CPU shared with other "
+        "jobs and are pessimistic.", "",
+        "Absolute numbers come from our MuJoCo benchmark, not the paper's simulator; each "
+        "claim is judged on our paired episodes whatever the outcome.", ""]
+    return "\n".join(lines)
+
+
+def _to_docs(out: Path, docs: Path) -> None:
+    """docs/REPRODUCTION.md plus its figures under docs/reproduction/ (links rewritten)."""
+    fig_dir = docs.parent / "reproduction"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    text = (out / "report.md").read_text(encoding="utf-8")
+    for png in sorted(out.glob("*.png")):
+        shutil.copyfile(png, fig_dir / png.name)
+        text = text.replace(f"]({png.name})", f"](reproduction/{png.name})")
+    for extra in ("calibration.md", "main_results.tex", "ablations.tex"):
+        if (out / extra).is_file():
+            shutil.copyfile(out / extra, fig_dir / extra)
+            text = text.replace(f"]({extra})", f"](reproduction/{extra})")
+    write_text(docs, text)
+
+
+def _print_summary(res: Results) -> None:
+    from wavego.eval.metrics import aggregate
+
+    print(f"{'suite':<12} {'method':<18} {'n':>3} {'SR':>6} {'SPL':>6} {'coll/100m':>9} "
+          f"{'replans/100m':>12} {'p95 (s)':>8}")
+    for (suite, method), rows in sorted(res.rows.items()):
+        a = aggregate(rows)
+
+        def f(v: Any, nd: int = 1) -> str:
+            return "n/a" if v is None else f"{v:.{nd}f}"
+
+        print(f"{suite:<12} {method:<18} {a['n']:>3} {f(a['sr']):>6} {f(a['spl']):>6} "
+              f"{f(a['coll_100m'], 2):>9} {f(a['replans_100m']):>12} "
+              f"{f(a['reaction_p95'], 2):>8}")
+    for m, why in sorted(res.not_run.items()):
+        print(f"not run: {m}: {why}")
+    print(json.dumps({"timing_s": {k: round(v, 1) for k, v in res.timing.items()}}))

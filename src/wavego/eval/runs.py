@@ -1,0 +1,170 @@
+"""The run folder: one per evaluation of one method on one suite, resumable after a crash.
+
+    OUT/run.json          resolved config, git commit, checkpoint hashes, seeds, episode ids
+    OUT/episodes.jsonl    one line per finished episode (every metric), flushed and fsync'ed
+    OUT/episodes/<id>/    that episode's result.json and audit.jsonl
+    OUT/summary.json      aggregate metrics, written to a temp file and renamed into place
+
+`RunFolder.open` creates the folder, or reopens one made with the same run key (method, suite,
+config, checkpoint hashes, episodes) and refuses one made with another. `finished` reads the
+finished rows, truncating a torn last line (a crash mid-write) and keeping the first line of an
+id seen twice; `append` writes a row unless its episode id is already there, so a retried
+task cannot duplicate a result.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import hashlib
+import json
+import os
+import subprocess
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from wavego._atomic import sha256_file, write_json
+from wavego.errors import ConfigError
+from wavego.eval.closed_loop import RunConfig
+
+RUN_VERSION = 1
+LEDGER = "episodes.jsonl"
+
+
+def jsonable(value: Any) -> Any:
+    """A JSON-ready copy of configs made of dataclasses, enums, tuples and numbers."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, enum.Enum):
+        return value.value
+    if isinstance(value, Mapping):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [jsonable(v) for v in value]
+    if isinstance(value, float) and value != value:  # NaN
+        return "nan"
+    if isinstance(value, float) and value in (float("inf"), float("-inf")):
+        return str(value)
+    if isinstance(value, str | int | float | bool) or value is None:
+        return value
+    return str(value)
+
+
+def git_commit(cwd: str | Path = ".") -> dict[str, Any]:
+    """HEAD and whether the working tree differs from it (None when not a git checkout)."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True,
+                              text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=cwd, capture_output=True, text=True, timeout=10,
+                               check=True).stdout.strip() != ""
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "dirty": None}
+    return {"commit": head, "dirty": dirty}
+
+
+def checkpoint_hashes(*folders: str | None) -> dict[str, dict[str, str]]:
+    """sha256 of every file of each checkpoint folder (manifest and weights)."""
+    out: dict[str, dict[str, str]] = {}
+    for folder in folders:
+        if folder is None or not Path(folder).is_dir():
+            continue
+        out[str(folder)] = {p.name: sha256_file(p) for p in sorted(Path(folder).iterdir())
+                            if p.is_file() and p.suffix in (".json", ".safetensors")}
+    return out
+
+
+def run_manifest(method: str, suite: str, config: RunConfig, episode_ids: list[str],
+                 episodes_sha256: str | None, max_sim_s: float | None,
+                 extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """What run.json records. ``key`` hashes everything that changes a result."""
+    body = {"method": method, "suite": suite, "config": jsonable(config),
+            "checkpoints": checkpoint_hashes(config.checkpoint, config.goal_head,
+                                             getattr(config, "risk_artifact", None)),
+            "episodes": episode_ids, "episodes_sha256": episodes_sha256,
+            "max_sim_s": max_sim_s, "seeds": {"env_reset": config.seed}}
+    key = hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+    return {"version": RUN_VERSION, "key": key, **body, "git": git_commit(),
+            **({"extra": dict(extra)} if extra else {})}
+
+
+class RunFolder:
+    """One resumable run; see the module docstring."""
+
+    def __init__(self, root: Path, manifest: dict[str, Any]) -> None:
+        self.root = root
+        self.manifest = manifest
+        self.ledger = root / LEDGER
+        self._done: dict[str, dict[str, Any]] | None = None
+
+    @classmethod
+    def open(cls, root: str | Path, manifest: dict[str, Any]) -> RunFolder:
+        path = Path(root)
+        path.mkdir(parents=True, exist_ok=True)
+        run_json = path / "run.json"
+        if run_json.is_file():
+            old = json.loads(run_json.read_text(encoding="utf-8"))
+            if old.get("key") != manifest["key"]:
+                raise ConfigError("out", str(path),
+                                  f"holds a run of another configuration ({old.get('method')} "
+                                  f"on {old.get('suite')}, key {str(old.get('key'))[:12]}); "
+                                  "use a new --out")
+            manifest = old
+        else:
+            write_json(run_json, manifest, indent=2)
+        return cls(path, manifest)
+
+    def episode_dir(self, episode_id: str) -> Path:
+        return self.root / "episodes" / episode_id
+
+    def finished(self) -> dict[str, dict[str, Any]]:
+        """Finished rows by episode id; a torn last line is cut off the file."""
+        if self._done is not None:
+            return self._done
+        done: dict[str, dict[str, Any]] = {}
+        if self.ledger.is_file():
+            data = self.ledger.read_bytes()
+            good = 0
+            pos = 0
+            while pos < len(data):
+                end = data.find(b"\n", pos)
+                if end < 0:
+                    break  # no newline: a torn write
+                try:
+                    row = json.loads(data[pos:end])
+                except (json.JSONDecodeError, UnicodeDecodeError):
+                    break
+                if isinstance(row, dict) and "episode_id" in row:
+                    done.setdefault(str(row["episode_id"]), row)
+                pos = good = end + 1
+            if good < len(data):
+                with self.ledger.open("r+b") as fh:
+                    fh.truncate(good)
+                    fh.flush()
+                    os.fsync(fh.fileno())
+        self._done = done
+        return done
+
+    def append(self, row: dict[str, Any]) -> bool:
+        """Append one finished episode (flush + fsync); False if its id is already there."""
+        done = self.finished()
+        eid = str(row["episode_id"])
+        if eid in done:
+            return False
+        line = json.dumps(row, separators=(",", ":"), allow_nan=False) + "\n"
+        with self.ledger.open("a", encoding="utf-8") as fh:
+            fh.write(line)
+            fh.flush()
+            os.fsync(fh.fileno())
+        done[eid] = row
+        return True
+
+    def rows(self, order: list[str] | None = None) -> list[dict[str, Any]]:
+        """Finished rows, in ``order`` (episode ids) where given."""
+        done = self.finished()
+        ids = order if order is not None else list(done)
+        return [done[i] for i in ids if i in done]
+
+    def write_summary(self, summary: Mapping[str, Any]) -> None:
+        write_json(self.root / "summary.json", jsonable(summary), indent=2)

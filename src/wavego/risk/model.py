@@ -1,0 +1,189 @@
+"""The discrete-time hazard model r̂_{t+j} = P(F_{t+j} = 1 | cues_t, survival to j − 1).
+
+A logistic model on cue features (`design`): a baseline log-odds per offset j (one-hot, the
+offset cue) plus a linear effect of the standardised cue features, fitted by penalised
+maximum likelihood on person-period rows (`person_period`: one row per replanning time and
+offset while the prefix survives). Calibration keeps the hazard form, so R_t(k) stays
+monotone in k: r̃ = σ(a · logit r̂ + b), with (a, b) fitted either on person-period rows
+(stepwise, `fit_platt`) or on the prefix-level outcomes for k ∈ 𝒦 (`fit_prefix_platt`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+from wavego.errors import ShapeError
+from wavego.risk.cues import SCALAR_CUES, STEP_CUES
+from wavego.types import F64, HORIZON
+
+_S = {n: i for i, n in enumerate(STEP_CUES)}
+_C = {n: i for i, n in enumerate(SCALAR_CUES)}
+LATE_FROM = 8  # offsets from which a stall can be observed (FailureConfig.stall_window)
+GAP_SCALE = 0.25  # m: proximity feature exp(−gap / scale)
+
+FEATURES: tuple[str, ...] = (
+    "disagreement", "disagreement_max", "entropy", "entropy_max",
+    "proximity", "proximity_min", "contact", "proximity_late",
+    "path", "slow", "slow_late",
+    "dynamic", "dynamic_known",
+    "event", "mismatch", "mode_unc_max",
+    "lidar_age", "rgbd_age", "speed", "still_late",
+)
+
+
+def design(step: np.ndarray, scalar: np.ndarray) -> F64:
+    """Cue features (R, H, len(FEATURES)) from step cues (R, H, 6) and scalars (R, 6)."""
+    if step.ndim != 3 or step.shape[1:] != (HORIZON, len(STEP_CUES)):
+        raise ShapeError("step", step.shape, f"must be (R, {HORIZON}, {len(STEP_CUES)})")
+    if scalar.shape != (step.shape[0], len(SCALAR_CUES)):
+        raise ShapeError("scalar", scalar.shape, f"must be ({step.shape[0]}, "
+                         f"{len(SCALAR_CUES)})")
+    r, h = step.shape[:2]
+    j = np.arange(1, h + 1, dtype=np.float64)[None, :]  # (1, H)
+    late = (j >= LATE_FROM).astype(np.float64)
+    dis = np.log1p(np.maximum(step[..., _S["disagreement"]], 0.0) * 100.0)
+    ent = step[..., _S["entropy"]]
+    gap = step[..., _S["gap"]]
+    prox = np.exp(-np.maximum(gap, 0.0) / GAP_SCALE)
+    prox_min = np.maximum.accumulate(prox, axis=1)
+    contact = (np.minimum.accumulate(gap, axis=1) < 0.05).astype(np.float64)
+    path = step[..., _S["path"]]
+    mean_speed = path / (0.1 * j)
+    slow = np.exp(-mean_speed / 0.1)
+    speed = np.broadcast_to(scalar[:, _C["speed"]][:, None], (r, h))
+    cols = [
+        dis, np.maximum.accumulate(dis, axis=1), ent, np.maximum.accumulate(ent, axis=1),
+        prox, prox_min, contact, prox_min * late,
+        np.minimum(path, 3.0), slow, slow * late,
+        *(np.broadcast_to(scalar[:, _C[n]][:, None], (r, h)) for n in ("dynamic",
+                                                                          "dynamic_known")),
+        step[..., _S["event"]],
+        np.broadcast_to(scalar[:, _C["mismatch"]][:, None], (r, h)),
+        np.maximum.accumulate(step[..., _S["mode_unc"]], axis=1),
+        *(np.broadcast_to(np.minimum(scalar[:, _C[n]], 1.0)[:, None], (r, h)) for n in
+          ("lidar_age", "rgbd_age")),
+        np.minimum(speed, 2.0), np.exp(-speed / 0.05) * late,
+    ]
+    out: F64 = np.stack(cols, axis=-1).astype(np.float64)
+    return out
+
+
+def person_period(x: F64, fail_j: np.ndarray, n_obs: np.ndarray) -> tuple[F64, np.ndarray,
+                                                                          np.ndarray]:
+    """Rows (N, F) at risk, their labels (N,) and offsets j−1 (N,): offset j of record r is
+    at risk when observed and no failure happened before j; stop after the first failure."""
+    h = x.shape[1]
+    j = np.arange(1, h + 1)[None, :]
+    last = np.where(fail_j > 0, fail_j, n_obs)[:, None]  # (R, 1)
+    at_risk = j <= np.minimum(last, n_obs[:, None])
+    y = (j == fail_j[:, None]) & at_risk
+    rows, cols = np.nonzero(at_risk)
+    return x[rows, cols], y[rows, cols].astype(np.float64), cols
+
+
+def _sigmoid(z: F64) -> F64:
+    out: F64 = 0.5 * (1.0 + np.tanh(0.5 * z))
+    return out
+
+
+def _softplus(z: F64) -> F64:
+    out: F64 = np.logaddexp(0.0, z)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class HazardModel:
+    """Fitted hazard: base (H,) log-odds per offset, weights on standardised features, and
+    the calibration (a, b) applied to the logits."""
+
+    base: F64  # (H,)
+    weights: F64  # (F,)
+    mean: F64  # (F,)
+    std: F64  # (F,)
+    calib_a: float = 1.0
+    calib_b: float = 0.0
+
+    def raw_logits(self, x: F64) -> F64:
+        """Uncalibrated hazard logits, x (..., H, F) -> (..., H)."""
+        z: F64 = ((x - self.mean) / self.std) @ self.weights + self.base
+        return z
+
+    def logits(self, x: F64) -> F64:
+        return self.calib_a * self.raw_logits(x) + self.calib_b
+
+    def hazard(self, x: F64) -> F64:
+        """r̂ (..., H) in (0, 1)."""
+        return _sigmoid(self.logits(x))
+
+    def with_calibration(self, a: float, b: float) -> HazardModel:
+        return HazardModel(self.base, self.weights, self.mean, self.std, float(a), float(b))
+
+
+def fit_hazard(x: F64, y: np.ndarray, offset: np.ndarray, l2: float = 1.0,
+               horizon: int = HORIZON) -> HazardModel:
+    """Penalised maximum likelihood on person-period rows (x (N, F), y (N,), offset j−1)."""
+    n, f = x.shape
+    mean = x.mean(axis=0)
+    std = x.std(axis=0)
+    std = np.where(std > 1e-8, std, 1.0)
+    xs = (x - mean) / std
+    onehot = np.zeros((n, horizon))
+    onehot[np.arange(n), offset] = 1.0
+    rate = (y.sum() + 0.5) / (n + 1.0)
+    theta0 = np.concatenate([np.full(horizon, math.log(rate / (1 - rate))), np.zeros(f)])
+
+    def objective(theta: F64) -> tuple[float, F64]:
+        base, w = theta[:horizon], theta[horizon:]
+        z = xs @ w + base[offset]
+        nll = float((_softplus(z) - y * z).sum())
+        g = _sigmoid(z) - y
+        grad = np.concatenate([onehot.T @ g, xs.T @ g + l2 * w])
+        return nll + 0.5 * l2 * float(w @ w) + 0.5e-3 * float(base @ base), grad + np.concatenate(
+            [1e-3 * base, np.zeros(f)])
+
+    res = minimize(objective, theta0, jac=True, method="L-BFGS-B",
+                   options={"maxiter": 500})
+    theta = np.asarray(res.x)
+    return HazardModel(theta[:horizon], theta[horizon:], mean, std)
+
+
+def fit_platt(z: F64, y: np.ndarray) -> tuple[float, float]:
+    """Stepwise calibration: (a, b) maximising the person-period likelihood of σ(a z + b)."""
+
+    def objective(p: F64) -> tuple[float, F64]:
+        u = p[0] * z + p[1]
+        g = _sigmoid(u) - y
+        return float((_softplus(u) - y * u).sum()), np.array([float(g @ z), float(g.sum())])
+
+    res = minimize(objective, np.array([1.0, 0.0]), jac=True, method="L-BFGS-B")
+    return float(res.x[0]), float(res.x[1])
+
+
+def prefix_log_loss(z: F64, fail_j: np.ndarray, n_obs: np.ndarray, ks: tuple[int, ...],
+                    a: float, b: float) -> float:
+    """Mean binary log loss of R_t(k) from σ(a z + b) against failure-within-k, over k."""
+    from wavego.risk.labels import failed_within
+
+    log_surv = -np.cumsum(_softplus(a * z + b), axis=1)  # (R, H) log Π(1 − r)
+    total, count = 0.0, 0
+    for k in ks:
+        y, known = failed_within(fail_j, n_obs, k)
+        ls = log_surv[known, k - 1]
+        yk = y[known]
+        log_fail = np.log(-np.expm1(np.minimum(ls, -1e-12)))
+        total += float(-(yk * log_fail + (1 - yk) * ls).sum())
+        count += int(known.sum())
+    return total / max(count, 1)
+
+
+def fit_prefix_platt(z: F64, fail_j: np.ndarray, n_obs: np.ndarray,
+                     ks: tuple[int, ...]) -> tuple[float, float]:
+    """Prefix-level calibration: (a, b) minimising the log loss of R_t(k) over k ∈ ``ks``."""
+    res = minimize(lambda p: prefix_log_loss(z, fail_j, n_obs, ks, float(p[0]), float(p[1])),
+                   np.array([1.0, 0.0]), method="Nelder-Mead",
+                   options={"xatol": 1e-4, "fatol": 1e-7, "maxiter": 400})
+    return float(res.x[0]), float(res.x[1])

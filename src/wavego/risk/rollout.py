@@ -1,0 +1,146 @@
+"""One on-policy episode for risk labels: the learned predictor executes whole 16-step
+prefixes (`FixedK(16)`) with interruption off and the emergency stop on; at every replanning
+time the cues are recorded (by the risk estimator slot of the runtime, which sees exactly
+what a deployed estimator sees) and, per controller tick, the world's ground truth, from
+which `wavego.risk.labels` derives the outcome of every offset j afterwards."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from wavego.eval.closed_loop import RunConfig, make_predictor
+from wavego.executor import FixedK, Runtime, RuntimeConfig
+from wavego.executor.audit import ExecutionRecord
+from wavego.reasoner import BuiltinReasoner, initial_task_state
+from wavego.risk.cues import SCALAR_CUES, STEP_CUES, CueConfig, Cues, CueTracker
+from wavego.risk.labels import FailureConfig, GoalCost, Timeline, prefix_outcome
+from wavego.sim.env import ImageNavEnv
+from wavego.sim.episodes import EpisodeSpec
+from wavego.sim.plant import SimPlant
+from wavego.sim.world import World
+from wavego.types import F64, HORIZON, CommandKind, Observation, Prediction, Subgoal
+
+
+class _NullAudit:
+    def write(self, record: ExecutionRecord) -> None:
+        del record
+
+
+class RecordingRisk:
+    """A `RiskEstimator` that records the cues at each call and returns zero risk (the
+    collection policy is FixedK(16): the risk does not steer it)."""
+
+    def __init__(self, cfg: CueConfig) -> None:
+        self.tracker = CueTracker(cfg)
+        self.tick = 0
+        self.calls: list[tuple[int, float, Cues]] = []
+
+    def step_risk(self, observation: Observation, prediction: Prediction) -> F64:
+        self.calls.append((self.tick, observation.t, self.tracker(observation, prediction)))
+        return np.zeros(prediction.horizon)
+
+
+@dataclass(frozen=True)
+class RolloutConfig:
+    """What the collection runs: the predictor checkpoint, its goal head, the env seed."""
+
+    checkpoint: str = "checkpoints/predictor"
+    goal_head: str | None = "checkpoints/goal_head"
+    env_seed: int = 0
+    failure: FailureConfig = field(default_factory=FailureConfig)
+    cues: CueConfig = field(default_factory=CueConfig)
+
+
+@dataclass(frozen=True, eq=False)
+class EpisodeRecords:
+    """One episode's replanning records (R rows) and its summary."""
+
+    tick: np.ndarray  # (R,) int64 loop iteration of the call
+    t: np.ndarray  # (R,) float64
+    step: np.ndarray  # (R, H, len(STEP_CUES)) float32
+    scalar: np.ndarray  # (R, len(SCALAR_CUES)) float32
+    started: np.ndarray  # (R,) uint8: a prefix started from this rollout
+    causes: np.ndarray  # (R, H) uint8 cause bits of F_{t+j}
+    observed: np.ndarray  # (R, H) uint8
+    success: bool
+    collisions: int
+    ticks: int
+    replans: int
+
+
+def _done_action(world: World) -> dict[str, object]:
+    lim = world.cfg.controller.robot.limits
+    lo = min(v.height[0] for v in lim.values())
+    hi = max(v.height[1] for v in lim.values())
+    height = min(max(world.proprio().body_height, lo), hi)
+    return {"drive": np.zeros(3, np.float32), "posture": np.array([height], np.float32),
+            "mode_event": 0, "done": 1}
+
+
+def rollout(episode: EpisodeSpec, cfg: RolloutConfig) -> EpisodeRecords:
+    """Run ``episode`` closed loop under the collection policy and label every call."""
+    env = ImageNavEnv()
+    first, _ = env.reset(seed=cfg.env_seed, options={"episode": episode})
+    world = env.world
+    if world is None:
+        raise RuntimeError("env.reset() built no world")
+    plant = SimPlant(world, warmup=False)
+    run = RunConfig(predictor="learned", selector="fixed16", interruption=False,
+                    checkpoint=cfg.checkpoint, goal_head=cfg.goal_head)
+    recorder = RecordingRisk(cfg.cues)
+    runtime = Runtime(predictor=make_predictor(run, world, episode), risk=recorder,
+                      selector=FixedK(HORIZON), goal_image=first["goal_rgb"],
+                      task_state=initial_task_state(episode.terminal_mode),
+                      reasoner=BuiltinReasoner(),
+                      config=RuntimeConfig(interruption=False,
+                                           terminal_mode=episode.terminal_mode),
+                      audit=_NullAudit())
+    cost = GoalCost(world.scene, episode.goal)
+    coll: list[int] = []
+    faults: list[int] = []
+    goal: list[float] = []
+    started: set[int] = set()
+    cmd = None
+    n = 0
+    while world.time < episode.timeout_s - 1e-9:
+        obs = plant.tick(cmd)
+        tally = world.tally
+        coll.append(tally.collisions)
+        faults.append(tally.transitions_failed + tally.transitions_refused)
+        x, y, _ = world.pose()
+        goal.append(cost(x, y))
+        recorder.tick = n
+        used = runtime.counters.predictions_used
+        cmd = runtime.tick(obs)
+        if runtime.counters.predictions_used > used and recorder.calls:
+            started.add(len(recorder.calls) - 1)
+        n += 1
+        if runtime.task_state.subgoal is Subgoal.DONE and cmd.kind is CommandKind.STOP:
+            env.step(_done_action(world))
+            break
+    timeline = Timeline(np.array(coll, np.int64), np.array(faults, np.int64),
+                        np.array(goal, np.float64))
+    return _pack(recorder, started, timeline, cfg.failure, env, runtime.counters.predictor_calls)
+
+
+def _pack(recorder: RecordingRisk, started: set[int], timeline: Timeline, failure: FailureConfig,
+          env: ImageNavEnv, replans: int) -> EpisodeRecords:
+    r = len(recorder.calls)
+    causes = np.zeros((r, HORIZON), np.uint8)
+    observed = np.zeros((r, HORIZON), np.uint8)
+    for i, (tick, _, _) in enumerate(recorder.calls):
+        c, o = prefix_outcome(timeline, tick, failure)
+        causes[i], observed[i] = c, o
+    step = np.zeros((r, HORIZON, len(STEP_CUES)), np.float32)
+    scalar = np.zeros((r, len(SCALAR_CUES)), np.float32)
+    for i, (_, _, cues) in enumerate(recorder.calls):
+        step[i], scalar[i] = cues.step, cues.scalar
+    m = env.metrics()
+    return EpisodeRecords(
+        tick=np.array([c[0] for c in recorder.calls], np.int64),
+        t=np.array([c[1] for c in recorder.calls], np.float64), step=step, scalar=scalar,
+        started=np.array([i in started for i in range(r)], np.uint8), causes=causes,
+        observed=observed, success=bool(m.success), collisions=int(m.collisions),
+        ticks=len(timeline.goal_cost), replans=replans)

@@ -1,0 +1,56 @@
+"""Baseline configs: the shipped files match the main model's budget; bad fields are refused."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from baseline_helpers import ROOT, tiny
+
+from wavego.baselines import METHODS, BaselineConfig, CEMConfig
+from wavego.errors import ConfigError
+from wavego.predictor.config import TrainConfig
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_shipped_config_has_the_main_models_data_split_and_budget(method: str) -> None:
+    cfg = BaselineConfig.load(ROOT / "configs" / f"{method}.json")
+    main = TrainConfig.load(ROOT / "configs" / "predictor_default.json")
+    assert cfg.method == method
+    t = cfg.train
+    assert (t.steps, t.batch_size, t.seed) == (main.steps, main.batch_size, main.seed)
+    assert (t.val_fraction, t.lr, t.warmup_steps) == (main.val_fraction, main.lr,
+                                                       main.warmup_steps)
+    assert t.model == main.model  # the same encoders' shape
+
+
+def test_round_trip_and_step_override() -> None:
+    cfg = tiny("nwm_cem")
+    assert BaselineConfig.from_json(cfg.to_json()) == cfg
+    short = cfg.with_steps(3)
+    assert short.train.steps == 3 and short.train.warmup_steps <= 2 and short.cem == cfg.cem
+
+
+def test_a_weight_on_a_term_the_method_lacks_is_refused() -> None:
+    raw = json.loads(tiny("action_only").to_json())
+    raw["loss"]["future"] = 1.0
+    with pytest.raises(ConfigError, match=r"loss\.future"):
+        BaselineConfig.from_dict(raw)
+
+
+@pytest.mark.parametrize(("field", "value"), [("method", "dreamer"), ("cem.elites", 16),
+                                              ("cem.population", 1), ("cem.min_std", 0.9),
+                                              ("cem.bogus", 1)])
+def test_bad_fields_are_named(field: str, value: object) -> None:
+    raw = json.loads(tiny("nwm_cem").to_json())
+    if field.startswith("cem."):
+        raw["cem"][field[4:]] = value
+    else:
+        raw[field] = value
+    with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
+        BaselineConfig.from_dict(raw)
+
+
+def test_cem_defaults_are_valid() -> None:
+    c = CEMConfig()
+    assert c.elites < c.population and c.min_std <= c.init_std

@@ -1,0 +1,43 @@
+"""Claims are judged from the tables, and the report writes every file it promises."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from wavego.eval.report import Results, write_report
+
+
+def _rows(suite: str, method: str, n_success: int, coll: int, replans: int,
+          lat: float, n: int = 6) -> list[dict[str, Any]]:
+    return [{"episode_id": f"{suite}-{i:04d}", "suite": suite, "method": method,
+             "success": i < n_success, "spl": 0.9 if i < n_success else 0.0,
+             "path_length": 5.0, "collisions": coll if i == 0 else 0, "replans": replans,
+             "latencies": [lat], "cmd_variation": 0.1, "cmd_samples": 10,
+             "reaction_events": 1, "reaction_unanswered": 0, "transitions_dispatched": 1,
+             "transitions_failed": 0, "transitions_rejected": 1, "completion_time": 20.0,
+             "deadlock": False, "timed_out": False, "sim_s": 30.0, "selection_rounds": 9,
+             "k_selected": {"8": 9}, "wall_s": 1.0} for i in range(n)]
+
+
+def test_report_marks_claims_and_writes_files(tmp_path: Path) -> None:
+    rows = {}
+    for s in ("id", "scene_ood", "dynamic_ood"):
+        rows[(s, "wavego")] = _rows(s, "wavego", 5, 1, 20, 0.1)
+        rows[(s, "navwam")] = _rows(s, "navwam", 4 if s == "dynamic_ood" else 5, 2, 30, 0.3)
+    res = Results(rows=rows, not_run={"nwm_cem": "checkpoint missing"}, settling=[
+        {"commanded": 0.5, "settling_s": 0.6, "speed_at_zero": 0.5, "trace": [[0.0, 0.5]]}],
+        cancellation=[], cancellation_summary=[], long_episode=None, calibration=None,
+        sizes={"episodes": 6, "probes": 0, "goals": 1}, n_boot=20)
+    report = write_report(res, tmp_path, "# test")
+    text = report.read_text()
+    for name in ("episodes.csv", "main_results.tex", "ablations.tex", "stopping.png",
+                 "reaction_cdf.png", "success_vs_replans.png"):
+        assert (tmp_path / name).is_file(), name
+    # claim 1 fails (equal SR in ID), claim 3 holds (fewer collisions, SR not lower),
+    # claim 8 has no probes, claim 4 lacks its runs
+    assert "1. **does not hold**" in text
+    assert "3. **holds**" in text
+    assert "8. **cannot be judged**" in text and "4. **cannot be judged**" in text
+    assert "not run" in text and "Missing: no calibration report" in text
+    assert (tmp_path / "episodes.csv").read_text().count("\n") == 1 + 36

@@ -1,0 +1,103 @@
+"""The hazard model: R(k) monotone in k, recovery of a known hazard, calibration variants."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from risk_helpers import synthetic_hazard
+
+from wavego.executor.risk import prefix_risk
+from wavego.risk.calibration import KS, cumulative_risk, ece, prefix_metrics
+from wavego.risk.model import (
+    HazardModel,
+    design,
+    fit_hazard,
+    fit_platt,
+    fit_prefix_platt,
+    person_period,
+)
+from wavego.types import HORIZON
+
+W = np.array([0.8, -0.5, 0.3])
+BASE = np.linspace(-4.0, -3.0, HORIZON)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(0.0, 1.0), min_size=HORIZON, max_size=HORIZON))
+def test_prefix_risk_is_monotone_in_k(raw: list[float]) -> None:
+    r = np.array(raw)
+    risk = cumulative_risk(r)
+    assert np.all(np.diff(risk) >= -1e-12)
+    assert np.all((risk >= 0) & (risk <= 1))
+    np.testing.assert_allclose(risk, prefix_risk(r), atol=1e-9)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.floats(0.2, 3.0), st.floats(-3.0, 3.0))
+def test_fitted_model_risk_is_monotone_in_k(seed: int, a: float, b: float) -> None:
+    rng = np.random.default_rng(seed)
+    f = 5
+    model = HazardModel(rng.normal(size=HORIZON), rng.normal(size=f), rng.normal(size=f),
+                        rng.uniform(0.5, 2.0, size=f), a, b)
+    risk = cumulative_risk(model.hazard(rng.normal(scale=3.0, size=(7, HORIZON, f))))
+    assert np.all(np.diff(risk, axis=1) >= -1e-12)
+
+
+def test_known_hazard_is_recovered_with_small_calibration_error() -> None:
+    rng = np.random.default_rng(0)
+    x, _, fail_j, n_obs = synthetic_hazard(3000, rng, W, BASE)
+    rows, y, off = person_period(x, fail_j, n_obs)
+    model = fit_hazard(rows, y, off, l2=0.1)
+    xt, true_h, fj, no = synthetic_hazard(3000, np.random.default_rng(1), W, BASE)
+    fitted_h = model.hazard(xt)
+    assert float(np.abs(fitted_h - true_h).mean()) < 0.01
+    true_r, fit_r = cumulative_risk(true_h), cumulative_risk(fitted_h)
+    for k in KS:
+        assert float(np.abs(fit_r[:, k - 1] - true_r[:, k - 1]).mean()) < 0.03
+    metrics = prefix_metrics(fit_r, fj, no)
+    assert all(metrics[k].ece < 0.04 for k in KS), {k: metrics[k].ece for k in KS}
+    # ... and the effects themselves (standardised features -> original scale)
+    np.testing.assert_allclose(model.weights / model.std, W, atol=0.15)
+
+
+def test_a_miscalibrated_hazard_is_repaired_by_either_calibration() -> None:
+    rng = np.random.default_rng(2)
+    x, _, fail_j, n_obs = synthetic_hazard(2000, rng, W, BASE)
+    truth = HazardModel(BASE, W, np.zeros(3), np.ones(3))
+    wrong = truth.with_calibration(0.5, 1.5)  # overconfident risks
+    bad = prefix_metrics(cumulative_risk(wrong.hazard(x)), fail_j, n_obs)
+    assert max(bad[k].ece for k in KS) > 0.1
+    z = truth.raw_logits(x) * 0.5 + 1.5  # what the wrong model outputs, as raw logits
+    a, b = fit_prefix_platt(z, fail_j, n_obs, KS)
+    fixed = HazardModel(BASE * 0.5 + 1.5, W * 0.5, np.zeros(3), np.ones(3), a, b)
+    good = prefix_metrics(cumulative_risk(fixed.hazard(x)), fail_j, n_obs)
+    assert max(good[k].ece for k in KS) < 0.04
+    rows, y, off = person_period(x, fail_j, n_obs)
+    a2, b2 = fit_platt(rows @ (W * 0.5) + (BASE * 0.5 + 1.5)[off], y)
+    assert abs(a2 - 2.0) < 0.25 and abs(b2 + 3.0) < 0.5  # inverts the distortion
+
+
+def test_person_period_stops_after_the_first_failure_and_at_censoring() -> None:
+    x = np.zeros((3, HORIZON, 2))
+    rows, y, off = person_period(x, np.array([3, 0, 0]), np.array([16, 16, 5]))
+    assert len(rows) == 3 + 16 + 5
+    assert y.sum() == 1 and off[np.flatnonzero(y)[0]] == 2
+
+
+def test_design_has_one_column_per_feature_and_is_finite() -> None:
+    rng = np.random.default_rng(3)
+    step = rng.normal(size=(4, HORIZON, 6))
+    step[..., 0] = np.abs(step[..., 0])
+    scalar = np.abs(rng.normal(size=(4, 6)))
+    from wavego.risk.model import FEATURES
+
+    x = design(step, scalar)
+    assert x.shape == (4, HORIZON, len(FEATURES)) and np.isfinite(x).all()
+
+
+def test_ece_is_zero_for_perfect_frequencies_and_large_when_wrong() -> None:
+    p = np.repeat([0.05, 0.55], 1000)
+    y = np.concatenate([np.arange(1000) < 50, np.arange(1000) < 550]).astype(float)
+    assert ece(p, y) < 1e-9
+    assert ece(1.0 - p, y) > 0.4

@@ -115,8 +115,9 @@ def write_report(path: Path, rep: Report) -> None:
     if rep.sweeps:
         lines += ["", f"## Threshold sweeps on calib ({rep.sweep_episodes} episodes, closed "
                   "loop, interruption on)", "",
-                  "Default per selector: highest SR, then fewest collisions/100 m, then fewest "
-                  "replans per minute.", ""]
+                  "Default per selector: highest SR; among those, values that travelled >= half "
+                  "the longest path; then fewest collisions/100 m, then fewest replans per "
+                  "minute.", ""]
         for sel, title in (("risk", "δ (RiskBudgetK, calibrated model)"),
                            ("entropy", "θ (EntropyK)"), ("uncertainty", "θ (UncertaintyK)")):
             rows = [r for r in rep.sweeps if r.selector == sel]

@@ -2,7 +2,9 @@
 `EntropyK` / `UncertaintyK` ablation rows, each run the same way, and the rule that picks
 each selector's default (never on a test suite):
 
-    highest success rate, then fewest collisions per 100 m, then fewest replans per minute.
+    highest success rate; among those, only values that travelled at least half the longest
+    distance (no collision-free standing still); then fewest collisions per 100 m, then
+    fewest replans per minute.
 """
 
 from __future__ import annotations
@@ -97,7 +99,19 @@ def run_sweep(base: RunConfig, grid: dict[str, list[float]], episodes: list[Epis
     return rows
 
 
+MOVING_SHARE = 0.5  # a candidate must travel at least this share of the longest distance
+
+
 def choose(rows: list[SweepRow], selector: str) -> SweepRow:
-    """The default of ``selector`` by the module's rule."""
+    """The default of ``selector``: the highest success rate; among those, only values whose
+    robot travelled at least `MOVING_SHARE` of the longest distance of the sweep (fewer
+    collisions must not be bought by standing still); then the fewest collisions per 100 m,
+    then the fewest replans per minute."""
     mine = [r for r in rows if r.selector == selector]
-    return min(mine, key=lambda r: (-r.success_rate, r.collisions_per_100m, r.replans_per_min))
+    if not mine:
+        raise ValueError(f"no sweep rows for selector {selector!r}")
+    best_sr = max(r.success_rate for r in mine)
+    top = [r for r in mine if r.success_rate == best_sr]
+    far = max(r.path_m for r in top)
+    moving = [r for r in top if r.path_m >= MOVING_SHARE * far]
+    return min(moving, key=lambda r: (r.collisions_per_100m, r.replans_per_min))

@@ -14,6 +14,7 @@ the committed ``episodes/<suite>.jsonl`` (99 each), the first N of them.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import time
 from dataclasses import asdict, dataclass
@@ -90,7 +91,7 @@ def reproduce(out: str | Path, *, quick: bool = False, sizes: Sizes | None = Non
     out_p = Path(out)
     out_p.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    timing: dict[str, float] = {}
+    timing: dict[str, float] = {"load_avg_start": os.getloadavg()[0]}
     not_run: dict[str, str] = {}
     prepared: list[PreparedRun] = []
     suites = {s: load_suite(s, sz.episodes, root) for s in EVAL_SUITES}
@@ -131,6 +132,7 @@ def reproduce(out: str | Path, *, quick: bool = False, sizes: Sizes | None = Non
         shutil.copyfile(calib, out_p / "calibration.md")
         calib_link = "calibration.md"
     timing["total_s"] = time.perf_counter() - t_start
+    timing["load_avg_end"] = os.getloadavg()[0]  # 1-min load: was the machine shared?
     res = Results(rows=rows, not_run=not_run, settling=settle,
                   cancellation=[p.to_dict() for p in probes],
                   cancellation_summary=summarize_cancellation(probes), long_episode=long,
@@ -200,8 +202,10 @@ def _header(res: Results, quick: bool, workers: int | None, backend: str, argv: 
         + (f" ({rate:.2f} episodes/s, backend {backend}, workers {workers or 'all cores'})"
            if rate else "")
         + f"; probes {t.get('probes_s', 0):.0f} s; long episode "
-        f"{t.get('long_episode_s', 0):.0f} s. Timings were taken on a CPU shared with other "
-        "jobs and are pessimistic.", "",
+        f"{t.get('long_episode_s', 0):.0f} s"
+        + (f"; 1-min load average {t['load_avg_start']:.1f} before the run and "
+           f"{t['load_avg_end']:.1f} at its end on {os.cpu_count()} cores" if "load_avg_start" in t
+           else "") + ".", "",
         "Absolute numbers come from our MuJoCo benchmark, not the paper's simulator; each "
         "claim is judged on our paired episodes whatever the outcome.", ""]
     return "\n".join(lines)

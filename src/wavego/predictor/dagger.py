@@ -20,12 +20,12 @@ recorded either way (`wavego.predictor.record`).
 from __future__ import annotations
 
 import hashlib
-import json
 import math
 from collections import deque
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -35,6 +35,9 @@ from wavego.executor.config import ClearanceConfig
 from wavego.executor.protocols import PredictionContext
 from wavego.robot_spec import Mode, RobotSpec
 from wavego.types import Observation, TaskState
+
+if TYPE_CHECKING:  # torch loads only when a policy collection runs
+    from wavego.predictor.inference import LearnedPredictor
 
 Drive = tuple[float, float, float]
 Action4 = tuple[float, float, float, float]
@@ -75,14 +78,9 @@ class PolicyConfig:
                 self.checkpoint_sha256(), "expert_share": float(self.expert_share),
                 "chunk": self.chunk, "estop": self.estop, "history": self.history}
 
-    @staticmethod
-    def from_dict(d: dict[str, object]) -> PolicyConfig:
-        keys = ("checkpoint", "expert_share", "chunk", "estop", "history")
-        return PolicyConfig(**{k: d[k] for k in keys if k in d})  # type: ignore[arg-type]
-
 
 @lru_cache(maxsize=2)
-def _predictor(checkpoint: str, manifest_sha256: str):  # type: ignore[no-untyped-def]
+def _predictor(checkpoint: str, manifest_sha256: str) -> LearnedPredictor:
     """One loaded predictor per worker process and checkpoint version."""
     del manifest_sha256  # part of the cache key only
     from wavego.predictor.inference import LearnedPredictor
@@ -138,9 +136,3 @@ class PolicyDriver:
     def reset_chunk(self) -> None:
         """Drop the rest of the chunk (the expert took over: a switch point or the goal)."""
         self._chunk = []
-
-
-def policy_digest(config: PolicyConfig | None) -> str | None:
-    if config is None:
-        return None
-    return hashlib.sha256(json.dumps(config.to_dict(), sort_keys=True).encode()).hexdigest()

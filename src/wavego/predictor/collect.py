@@ -38,6 +38,7 @@ from wavego.predictor.shards import (
     MANIFEST,
     ShardEntry,
     ShardError,
+    ShardPlan,
     read_index,
     read_metadata,
     read_shard,
@@ -53,7 +54,7 @@ from wavego.sim.episodes import SUITES, EpisodeSpec, make_suite
 
 
 @dataclass(frozen=True)
-class CollectConfig:
+class CollectConfig(ShardPlan):
     """What is collected. The number of workers is not part of it (it changes nothing)."""
 
     split: str = "train"
@@ -63,20 +64,7 @@ class CollectConfig:
     record: RecordConfig = field(default_factory=RecordConfig)
 
     def __post_init__(self) -> None:
-        if self.split not in SUITES:
-            raise ConfigError("split", self.split, f"must be one of {SUITES}")
-        for name, lo in (("episodes", 1), ("episodes_per_shard", 1), ("seed", 0)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-                raise ConfigError(name, value, f"must be an integer >= {lo}")
-
-    @property
-    def n_shards(self) -> int:
-        return -(-self.episodes // self.episodes_per_shard)
-
-    def shard_range(self, shard: int) -> tuple[int, int]:
-        lo = shard * self.episodes_per_shard
-        return lo, min(lo + self.episodes_per_shard, self.episodes)
+        self._check_plan(SUITES)
 
     def to_dict(self) -> dict[str, Any]:
         return {"format": FORMAT, "split": self.split, "episodes": self.episodes,

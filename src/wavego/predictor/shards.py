@@ -30,7 +30,7 @@ import numpy as np
 from safetensors.numpy import load as st_load
 
 from wavego._atomic import write_bytes
-from wavego.errors import InvalidValue, WaveGoError
+from wavego.errors import ConfigError, InvalidValue, WaveGoError
 from wavego.predictor.batch import ACTION_DIM, LANG_LEN, PROPRIO_DIM, TASK_DIM
 
 FORMAT = "wavego-shards/1"
@@ -113,6 +113,33 @@ class ShardEntry:
                               int(d["frames"]), int(d["bytes"]), str(d["sha256"]))
         except (KeyError, TypeError, ValueError) as exc:
             raise ShardError(f"index entry {dict(d)!r} is malformed: {exc}") from exc
+
+
+class ShardPlan:
+    """What a sharded collection config shares (`CollectConfig`, the risk collection's):
+    ``episodes`` of ``split`` from ``seed``, ``episodes_per_shard`` whole episodes a shard.
+    Subclasses are frozen dataclasses declaring these fields; they call `_check_plan`."""
+
+    split: str
+    episodes: int
+    seed: int
+    episodes_per_shard: int
+
+    def _check_plan(self, splits: tuple[str, ...]) -> None:
+        if self.split not in splits:
+            raise ConfigError("split", self.split, f"must be one of {splits}")
+        for name, lo in (("episodes", 1), ("episodes_per_shard", 1), ("seed", 0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < lo:
+                raise ConfigError(name, value, f"must be an integer >= {lo}")
+
+    @property
+    def n_shards(self) -> int:
+        return -(-self.episodes // self.episodes_per_shard)
+
+    def shard_range(self, shard: int) -> tuple[int, int]:
+        lo = shard * self.episodes_per_shard
+        return lo, min(lo + self.episodes_per_shard, self.episodes)
 
 
 def shard_name(index: int) -> str:

@@ -32,6 +32,7 @@ from wavego._atomic import sha256_file
 from wavego.errors import ConfigError
 from wavego.predictor.shards import (
     ShardError,
+    ShardPlan,
     encode_safetensors,
     read_json,
     remove_temp_files,
@@ -57,7 +58,7 @@ def _predictor_id(checkpoint: str) -> str:
 
 
 @dataclass(frozen=True)
-class RiskCollectConfig:
+class RiskCollectConfig(ShardPlan):
     split: str = "train"
     episodes: int = 80
     seed: int = 0
@@ -65,20 +66,7 @@ class RiskCollectConfig:
     rollout: RolloutConfig = field(default_factory=RolloutConfig)
 
     def __post_init__(self) -> None:
-        if self.split not in SUITES:
-            raise ConfigError("split", self.split, f"must be one of {SUITES}")
-        for name, lo in (("episodes", 1), ("episodes_per_shard", 1), ("seed", 0)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-                raise ConfigError(name, value, f"must be an integer >= {lo}")
-
-    @property
-    def n_shards(self) -> int:
-        return -(-self.episodes // self.episodes_per_shard)
-
-    def shard_range(self, shard: int) -> tuple[int, int]:
-        lo = shard * self.episodes_per_shard
-        return lo, min(lo + self.episodes_per_shard, self.episodes)
+        self._check_plan(SUITES)
 
     def to_dict(self) -> dict[str, Any]:
         r = self.rollout

@@ -12,7 +12,6 @@ interrupted run to the bit-identical result. On completion: the checkpoint folde
 
 from __future__ import annotations
 
-import json
 import platform
 import time
 from dataclasses import dataclass, field
@@ -28,18 +27,20 @@ from wavego.baselines.checkpoint import MANIFEST, save_baseline
 from wavego.baselines.config import TERMS_USED, BaselineConfig
 from wavego.baselines.methods import build_model, method_loss, uses_target
 from wavego.errors import ConfigError
-from wavego.predictor.checkpoint import (
-    CheckpointError,
-    read_safetensors,
-    write_safetensors,
-    write_text,
-)
+from wavego.predictor.checkpoint import CheckpointError
 from wavego.predictor.losses import TargetEncoder
 from wavego.predictor.model import ObsEncoder, n_params
 from wavego.predictor.tensors import batch_inputs, batch_targets
 from wavego.predictor.train import Sampler, TrainResult, lr_at
+from wavego.predictor.train_state import (
+    STATE_DIR,
+    STATE_JSON,
+    read_state_files,
+    restore_state,
+    save_state_files,
+)
 
-STATE_DIR, STATE_JSON, CURVES = "train_state", "state.json", "curves.png"
+CURVES = "curves.png"
 
 
 @dataclass
@@ -75,55 +76,20 @@ def _fresh(cfg: BaselineConfig) -> _State:
 
 
 def _save_state(folder: Path, st: _State, cfg: BaselineConfig) -> None:
-    d = folder / STATE_DIR
-    d.mkdir(parents=True, exist_ok=True)
-    tensors = {f"model.{k}": v for k, v in st.model.state_dict().items()}
-    if st.target is not None:
-        tensors.update({f"target.{k}": v for k, v in st.target.state_dict().items()})
-    osd = st.opt.state_dict()
-    for idx, slots in osd["state"].items():
-        for key, val in slots.items():
-            tensors[f"optim.{idx}.{key}"] = torch.as_tensor(val)
-    tensors["rng.torch"] = st.gen.get_state()
-    name = f"state-{st.step:07d}.safetensors"
-    sha = write_safetensors(d / name, tensors)
-    meta = {"file": name, "sha256": sha, "step": st.step, "wall_s": st.wall_s,
-            "config": cfg.to_dict(), "param_groups": osd["param_groups"],
-            "rng_numpy": st.rng.bit_generator.state, "history": st.history,
-            "val_history": st.val_history}
-    write_text(d / STATE_JSON, json.dumps(meta))
-    for old in d.glob("state-*.safetensors"):
-        if old.name != name:
-            old.unlink()
+    save_state_files(folder, st, cfg.to_dict())
 
 
 def _load_state(folder: Path, cfg: BaselineConfig) -> _State | None:
-    path = folder / STATE_DIR / STATE_JSON
-    if not path.is_file():
+    found = read_state_files(folder)
+    if found is None:
         return None
-    meta = json.loads(path.read_text())
+    meta, tensors = found
     if BaselineConfig.from_dict(meta["config"]) != cfg:
-        raise ConfigError("config", str(path), "differs from the config of the interrupted run; "
-                          "resume with the same config or start a fresh --out")
-    tensors = read_safetensors(folder / STATE_DIR / meta["file"], meta["sha256"])
+        raise ConfigError("config", str(folder / STATE_DIR / STATE_JSON), "differs from the "
+                          "config of the interrupted run; resume with the same config or start "
+                          "a fresh --out")
     st = _fresh(cfg)
-    st.model.load_state_dict({k[6:]: v for k, v in tensors.items() if k.startswith("model.")})
-    if st.target is not None:
-        st.target.load_state_dict({k[7:]: v for k, v in tensors.items()
-                                   if k.startswith("target.")})
-    slots: dict[int, dict[str, torch.Tensor]] = {}
-    for k, v in tensors.items():
-        if k.startswith("optim."):
-            _, idx, key = k.split(".", 2)
-            slots.setdefault(int(idx), {})[key] = v
-    groups = meta["param_groups"]
-    for g in groups:
-        g["betas"] = tuple(g["betas"])
-    st.opt.load_state_dict({"state": slots, "param_groups": groups})
-    st.gen.set_state(tensors["rng.torch"])
-    st.rng.bit_generator.state = meta["rng_numpy"]
-    st.step, st.wall_s = int(meta["step"]), float(meta["wall_s"])
-    st.history, st.val_history = meta["history"], meta["val_history"]
+    restore_state(st, meta, tensors)
     return st
 
 

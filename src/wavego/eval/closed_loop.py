@@ -259,7 +259,8 @@ class EpisodeResult:
         return asdict(self)
 
 
-def _done_action(world: World) -> dict[str, Any]:
+def done_action(world: World) -> dict[str, Any]:
+    """The env action that declares the episode done: zero drive, the current height."""
     lim = world.cfg.controller.robot.limits
     lo = min(v.height[0] for v in lim.values())
     hi = max(v.height[1] for v in lim.values())
@@ -325,7 +326,7 @@ def _loop(env: ImageNavEnv, world: World, plant: SimPlant, runtime: Runtime,
         monitor.published(cmd)
         if runtime.task_state.subgoal is Subgoal.DONE and cmd.kind is CommandKind.STOP:
             monitor.finish()
-            env.step(_done_action(world))
+            env.step(done_action(world))
             return True
     monitor.finish()
     return False

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wavego.eval.closed_loop import RunConfig, make_predictor
+from wavego.eval.closed_loop import RunConfig, done_action, make_predictor
 from wavego.executor import FixedK, Runtime, RuntimeConfig
 from wavego.executor.audit import ExecutionRecord
 from wavego.reasoner import BuiltinReasoner, initial_task_state
@@ -19,7 +19,6 @@ from wavego.risk.labels import FailureConfig, GoalCost, Timeline, prefix_outcome
 from wavego.sim.env import ImageNavEnv
 from wavego.sim.episodes import EpisodeSpec
 from wavego.sim.plant import SimPlant
-from wavego.sim.world import World
 from wavego.types import F64, HORIZON, CommandKind, Observation, Prediction, Subgoal
 
 
@@ -70,15 +69,6 @@ class EpisodeRecords:
     replans: int
 
 
-def _done_action(world: World) -> dict[str, object]:
-    lim = world.cfg.controller.robot.limits
-    lo = min(v.height[0] for v in lim.values())
-    hi = max(v.height[1] for v in lim.values())
-    height = min(max(world.proprio().body_height, lo), hi)
-    return {"drive": np.zeros(3, np.float32), "posture": np.array([height], np.float32),
-            "mode_event": 0, "done": 1}
-
-
 def rollout(episode: EpisodeSpec, cfg: RolloutConfig) -> EpisodeRecords:
     """Run ``episode`` closed loop under the collection policy and label every call."""
     env = ImageNavEnv()
@@ -118,7 +108,7 @@ def rollout(episode: EpisodeSpec, cfg: RolloutConfig) -> EpisodeRecords:
             started.add(len(recorder.calls) - 1)
         n += 1
         if runtime.task_state.subgoal is Subgoal.DONE and cmd.kind is CommandKind.STOP:
-            env.step(_done_action(world))
+            env.step(done_action(world))
             break
     timeline = Timeline(np.array(coll, np.int64), np.array(faults, np.int64),
                         np.array(goal, np.float64))

@@ -130,6 +130,11 @@ def test_cli_run_writes_result_and_complete_audit(tmp_path: Path) -> None:
     assert result["episode_id"] == "id-0000"
     assert set(result["metrics"]) >= {"success", "spl", "collisions", "path_length"}
     assert result["plant"]["nonfinite_replaced"] == 0
+    trace = json.loads((out / "trajectory.json").read_text())["trace"]
+    assert len(trace) == result["ticks"] // 10 + 2  # start, every 10 ticks, end
+    steps = np.linalg.norm(np.diff(np.asarray(trace), axis=0), axis=1)
+    assert steps.max() < 0.3  # 10 ticks at <= 1.5 m/s: a continuous path
+    assert steps.sum() <= result["metrics"]["path_length"] + 1e-3
 
 
 def _drive_at_step(depth: bool) -> World:

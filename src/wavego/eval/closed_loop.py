@@ -56,6 +56,7 @@ DEFAULT_RISK_ARTIFACT = "checkpoints/risk"
 REASONERS: tuple[str, ...] = ("builtin", "vlm")
 SELECTORS: tuple[str, ...] = ("fixed4", "fixed8", "fixed16", "entropy", "uncertainty", "risk")
 RESULT_VERSION = 1
+TRACE_EVERY = 10  # controller ticks between recorded poses of the driven trajectory
 
 
 def runner_risk_weights() -> HeuristicWeights:
@@ -271,7 +272,8 @@ def done_action(world: World) -> dict[str, Any]:
 
 def run_episode(episode: EpisodeSpec, config: RunConfig, out_dir: str | Path,
                 sim_config: SimConfig | None = None) -> EpisodeResult:
-    """Run one closed-loop episode; writes ``out_dir``/audit.jsonl and result.json."""
+    """Run one closed-loop episode; writes ``out_dir``/audit.jsonl, result.json and
+    trajectory.json (the driven x, y every `TRACE_EVERY` ticks, for top-down plots)."""
     t_wall = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -295,7 +297,8 @@ def run_episode(episode: EpisodeSpec, config: RunConfig, out_dir: str | Path,
                           task_state=initial_task_state(episode.terminal_mode),
                           reasoner=make_reasoner(config), config=rcfg, audit=klog)
         monitor = ReactionMonitor(world, config.invalidation)
-        done = _loop(env, world, plant, runtime, monitor, episode)
+        trace: list[tuple[float, float]] = [world.pose()[:2]]
+        done = _loop(env, world, plant, runtime, monitor, episode, trace)
     world.tally.transitions_rejected = runtime.counters.transitions_rejected  # agent-reported
     metrics = env.metrics()
     latencies = [e.latency for e in monitor.events if e.latency is not None]
@@ -310,13 +313,19 @@ def run_episode(episode: EpisodeSpec, config: RunConfig, out_dir: str | Path,
         done_declared=done, ticks=runtime.counters.ticks, sim_s=world.time,
         wall_s=time.perf_counter() - t_wall, audit_records=klog.dispatched + klog.rejected,
         config=_config_dict(config))
+    trace.append(world.pose()[:2])
+    write_json_atomic(out / "trajectory.json",
+                      {"every_ticks": TRACE_EVERY,
+                       "trace": [[round(x, 3), round(y, 3)] for x, y in trace]})
     write_json_atomic(out / "result.json", result.to_dict())
     return result
 
 
 def _loop(env: ImageNavEnv, world: World, plant: SimPlant, runtime: Runtime,
-          monitor: ReactionMonitor, episode: EpisodeSpec) -> bool:
-    """Controller ticks until done or timeout; returns whether done was declared."""
+          monitor: ReactionMonitor, episode: EpisodeSpec,
+          trace: list[tuple[float, float]]) -> bool:
+    """Controller ticks until done or timeout; returns whether done was declared. Appends the
+    driven x, y to ``trace`` every `TRACE_EVERY` ticks."""
     cmd: Command | None = None
     end = episode.timeout_s - 1e-9
     while world.time < end:
@@ -324,6 +333,8 @@ def _loop(env: ImageNavEnv, world: World, plant: SimPlant, runtime: Runtime,
         monitor.observed(obs, cmd, runtime.pending())
         cmd = runtime.tick(obs)
         monitor.published(cmd)
+        if runtime.counters.ticks % TRACE_EVERY == 0:
+            trace.append(world.pose()[:2])
         if runtime.task_state.subgoal is Subgoal.DONE and cmd.kind is CommandKind.STOP:
             monitor.finish()
             env.step(done_action(world))

@@ -26,7 +26,13 @@ from typing import Any
 import numpy as np
 
 from wavego.eval import closed_loop
-from wavego.eval.closed_loop import RunConfig, make_predictor, make_reasoner, make_selector
+from wavego.eval.closed_loop import (
+    TRACE_EVERY,
+    RunConfig,
+    make_predictor,
+    make_reasoner,
+    make_selector,
+)
 from wavego.executor import HeuristicRiskEstimator, JsonlAudit, Runtime
 from wavego.reasoner import initial_task_state
 from wavego.sim.env import ImageNavEnv
@@ -36,7 +42,6 @@ from wavego.sim.plant import SimPlant
 from wavego.types import Command, CommandKind, Subgoal
 
 LEG_LENGTH = (3.0, 12.0)  # m of reference path between consecutive goals
-TRACE_EVERY = 10  # controller ticks between recorded poses of the driven trajectory
 
 
 def make_legs(base: EpisodeSpec, n_goals: int, rng: np.random.Generator) -> list[EpisodeSpec]:

@@ -26,7 +26,7 @@ import numpy as np
 
 from wavego.executor.audit import ExecutionRecord
 from wavego.robot_spec import Mode
-from wavego.sim.groundtruth import ObstacleOracle, integrate_drive
+from wavego.sim.groundtruth import ObstacleOracle
 from wavego.sim.world import World, mode_collision_mask
 from wavego.types import Command, CommandKind, Drive, Observation
 
@@ -159,13 +159,7 @@ class ReactionMonitor:
             frozen = [(mv.radius, _Fixed(mv.position_at(capture))) for mv in w.movers]
             oracle = ObstacleOracle(w.grid, self._mask, frozen, w.cfg.controller.robot.length,
                                     w.cfg.controller.robot.width)
-        pose, mode, t = w.pose(), w.mode, w.time
-        for i, (drive, seconds) in enumerate(pending):
-            if oracle.first_hit(pose, mode, t, [drive], seconds) is not None:
-                return i
-            pose = integrate_drive(pose, drive, seconds)[-1]
-            t += seconds
-        return None
+        return oracle.first_hit_timed(w.pose(), w.mode, w.time, pending)
 
 
 @dataclass(frozen=True)

@@ -138,7 +138,8 @@ def reproduce(out: str | Path, *, quick: bool = False, sizes: Sizes | None = Non
                   cancellation_summary=summarize_cancellation(probes), long_episode=long,
                   calibration=calib_link, sizes={**asdict(sz), "probes": sz.probes},
                   timing=timing, n_boot=sz.n_boot)
-    extra = _trajectory(out_p, long, root)
+    extra = _episode_trajectories(out_p, {k: v[0] for k, v in suites.items()})
+    extra += _trajectory(out_p, long, root)
     report = write_report(res, out_p, _header(res, quick, workers, backend, argv),
                           extra_figures=extra)
     if docs is not None:
@@ -179,6 +180,36 @@ def _trajectory(out: Path, long: dict[str, Any], root: str | Path) -> list[str]:
     fig.savefig(out / "long_episode.png", dpi=110)
     plt.close(fig)
     return ["long_episode.png"]
+
+
+def _episode_trajectories(out: Path, suites: dict[str, list[EpisodeSpec]]) -> list[str]:
+    """Top-down maps of the first episode of each suite with every main method's driven path
+    (from each episode's trajectory.json; a method without one is left out of its panel)."""
+    import matplotlib.pyplot as plt
+
+    from wavego.sim.figure import draw_map
+
+    fig, axes = plt.subplots(1, len(suites), figsize=(5.2 * len(suites), 5.4), squeeze=False)
+    drawn = 0
+    for ax, (suite, episodes) in zip(axes[0], suites.items(), strict=True):
+        spec = episodes[0]
+        draw_map(ax, spec.scene(), spec)
+        for i, method in enumerate(MAIN_METHODS):
+            path = out / "runs" / suite / method / "episodes" / spec.id / "trajectory.json"
+            if not path.is_file():
+                continue
+            xy = np.asarray(json.loads(path.read_text())["trace"], dtype=float)
+            ax.plot(xy[:, 0], xy[:, 1], "-", lw=1.4, color=f"C{i}", label=method)
+            ax.plot(xy[-1:, 0], xy[-1:, 1], "o", ms=4, color=f"C{i}")
+            drawn += 1
+        ax.set_title(f"{suite}: {spec.id}  l*={spec.l_star:.1f} m", fontsize=9)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    if drawn:
+        fig.savefig(out / "trajectories.png", dpi=110)
+    plt.close(fig)
+    return ["trajectories.png"] if drawn else []
 
 
 def _header(res: Results, quick: bool, workers: int | None, backend: str, argv: str) -> str:

@@ -74,7 +74,11 @@ class ExecutionRecord:
     extra: dict[str, float] = field(default_factory=dict)
 
     def to_json(self) -> str:
-        body = asdict(self)
+        # shallow: only the two nested records need asdict (a deep copy of every field
+        # cost ~5 % of an evaluation episode); json writes tuples as lists either way
+        body = {name: getattr(self, name) for name in self.__dataclass_fields__}
+        body["obs"] = asdict(self.obs)
+        body["gate"] = asdict(self.gate)
         body["version"] = AUDIT_VERSION
         body["kind"] = self.kind.value
         body["veto"] = self.veto.value

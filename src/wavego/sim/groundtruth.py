@@ -135,17 +135,52 @@ class ObstacleOracle:
                 return True
         return False
 
+    def poses_hit(self, poses: Sequence[Pose], mode: Mode, times: Sequence[float]) -> int | None:
+        """Index of the first of ``poses`` (at ``times``) whose footprint meets a true obstacle.
+
+        The same test as `pose_hits`, done for all poses in one array operation (the same
+        floating-point operations per point, so the answer is identical)."""
+        if not poses:
+            return None
+        arr = np.asarray(poses, dtype=float)
+        c = np.asarray([math.cos(p[2]) for p in poses])[:, None]  # math, as pose_hits does
+        s = np.asarray([math.sin(p[2]) for p in poses])[:, None]
+        fx, fy = self._pts[None, :, 0], self._pts[None, :, 1]
+        px = arr[:, 0:1] + fx * c - fy * s
+        py = arr[:, 1:2] + fx * s + fy * c
+        g = self.grid
+        ny, nx = g.shape
+        ix = np.floor((px - g.origin[0]) / g.res).astype(np.int64)
+        iy = np.floor((py - g.origin[1]) / g.res).astype(np.int64)
+        outside = (ix < 0) | (iy < 0) | (ix >= nx) | (iy >= ny)
+        blocked = self._mode_blocked(mode)[np.clip(iy, 0, ny - 1), np.clip(ix, 0, nx - 1)]
+        hit = (outside | blocked).any(axis=1)
+        for radius, position_at in self._movers:
+            centre = np.asarray([position_at(t) for t in times], dtype=float)
+            d2 = (px - centre[:, 0:1]) ** 2 + (py - centre[:, 1:2]) ** 2
+            hit |= d2.min(axis=1) < radius**2
+        first = np.flatnonzero(hit)
+        return int(first[0]) if first.size else None
+
     def first_hit(self, pose: Pose, mode: Mode, t0: float, drives: Sequence[Sequence[float]],
                   step_s: float) -> int | None:
         """Index of the first queued command whose swept footprint meets a true obstacle."""
-        current = pose
-        t = t0
-        for i, drive in enumerate(drives):
-            poses = integrate_drive(current, drive, step_s)
-            h = step_s / len(poses)
-            for k, p in enumerate(poses):
-                if self.pose_hits(p, mode, t + (k + 1) * h):
-                    return i
-            current = poses[-1]
-            t += step_s
-        return None
+        return self.first_hit_timed(pose, mode, t0, [(d, step_s) for d in drives])
+
+    def first_hit_timed(self, pose: Pose, mode: Mode, t0: float,
+                        drives: Sequence[tuple[Sequence[float], float]]) -> int | None:
+        """`first_hit` for commands held for their own durations: (drive, seconds) pairs."""
+        poses: list[Pose] = []
+        times: list[float] = []
+        owner: list[int] = []
+        current, t = pose, t0
+        for i, (drive, seconds) in enumerate(drives):
+            swept = integrate_drive(current, drive, seconds)
+            h = seconds / len(swept)
+            poses += swept
+            times += [t + (k + 1) * h for k in range(len(swept))]
+            owner += [i] * len(swept)
+            current = swept[-1]
+            t += seconds
+        k = self.poses_hit(poses, mode, times)
+        return None if k is None else owner[k]

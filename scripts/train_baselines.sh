@@ -1,15 +1,23 @@
 #!/usr/bin/env bash
-# Retrain the three shipped baseline checkpoints (docs/baselines.md), one after another, on
-# the same data and with the same budget (3,500 steps of 64) as checkpoints/predictor/.
-# Run from the repository root with the venv active. Torch runs 1 thread (configs set
-# num_threads 1); STEPS=N overrides the budget of all three (recorded in each manifest).
+# Retrain the three shipped baseline checkpoints (docs/baselines.md) on the same data and with
+# the same budget as checkpoints/predictor/: 7,500 steps of 64 samples, the length of the main
+# predictor's chain (3,500 + 2,000 + 2,000 steps, scripts/train_predictor.sh). Run from the
+# repository root with the venv active. Torch runs 1 thread (configs set num_threads 1);
+# JOBS=N trains N of them at a time (default 1; 2 on a 2-core machine); STEPS=N overrides the
+# budget of all three (recorded in each manifest). An interrupted run continues where it
+# stopped when the script is started again with RESUME=1.
 set -euo pipefail
 export OMP_NUM_THREADS=1
 # DATA: one or more collection folders (space-separated), the main predictor's data
 read -r -a DATA <<< "${DATA:-data/train data/dagger1}"
+JOBS="${JOBS:-1}"
 extra=()
 if [[ -n "${STEPS:-}" ]]; then extra=(--steps "$STEPS"); fi
-for m in action_only nwm_cem futurenav; do
+running=0
+for m in futurenav action_only nwm_cem; do
+  if (( running >= JOBS )); then wait -n; running=$((running - 1)); fi
   wavego train --method "$m" --config "configs/$m.json" --data "${DATA[@]}" \
-    --out "checkpoints/$m/" --no-progress "${extra[@]}"
+    --out "checkpoints/$m/" --no-progress ${RESUME:+--resume} "${extra[@]}" &
+  running=$((running + 1))
 done
+wait

@@ -17,6 +17,7 @@ import json
 import os
 import shutil
 import time
+import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -30,7 +31,7 @@ from wavego.eval.harness import PreparedRun, finish, prepare, run_prepared
 from wavego.eval.long_episode import make_legs, run_long_episode
 from wavego.eval.methods import ABLATIONS, EVAL_SUITES, MAIN_METHODS, method_config
 from wavego.eval.report import Results, write_report
-from wavego.eval.runs import git_commit
+from wavego.eval.runs import StaleRunError, git_commit
 from wavego.eval.stopping import cancellation_probes, settling_trials, summarize_cancellation
 from wavego.sim.episodes import EpisodeSpec, make_suite, read_episodes
 
@@ -100,8 +101,8 @@ def reproduce(out: str | Path, *, quick: bool = False, sizes: Sizes | None = Non
             continue
         episodes, sha = suites[suite]
         try:
-            prepared.append(prepare(method, episodes, out_p / "runs" / suite / method,
-                                    root=root, episodes_sha256=sha))
+            prepared.append(_prepare(method, episodes, out_p / "runs" / suite / method,
+                                     root, sha))
         except ConfigError as err:
             not_run[method] = str(err)
     total = sum(len(r.ids) for r in prepared)
@@ -146,6 +147,24 @@ def reproduce(out: str | Path, *, quick: bool = False, sizes: Sizes | None = Non
         _to_docs(out_p, Path(docs))
     _print_summary(res)
     return report
+
+
+def _prepare(method: str, episodes: list[EpisodeSpec], folder: Path, root: str | Path,
+             sha: str | None) -> PreparedRun:
+    """`prepare`, except that a folder left by another configuration of the same run (a
+    retrained checkpoint, a changed config) is moved aside to ``<folder>.stale-<key>`` with a
+    warning, and the run starts afresh: nothing is deleted, nothing stale is resumed."""
+    try:
+        return prepare(method, episodes, folder, root=root, episodes_sha256=sha)
+    except StaleRunError:
+        old = json.loads((folder / "run.json").read_text(encoding="utf-8"))
+        aside = folder.with_name(f"{folder.name}.stale-{str(old.get('key'))[:12]}")
+        if aside.exists():
+            shutil.rmtree(aside)
+        folder.rename(aside)
+        warnings.warn(f"{folder}: made with another configuration (checkpoint or config "
+                      f"changed); moved to {aside.name}, running afresh", stacklevel=2)
+        return prepare(method, episodes, folder, root=root, episodes_sha256=sha)
 
 
 def _long(out: Path, sz: Sizes, root: str | Path) -> dict[str, Any]:

@@ -89,6 +89,11 @@ def run_manifest(method: str, suite: str, config: RunConfig, episode_ids: list[s
             **({"extra": dict(extra)} if extra else {})}
 
 
+class StaleRunError(ConfigError):
+    """The run folder holds a run of another configuration (another method, checkpoint,
+    episode list, ...): its rows cannot be resumed into this run."""
+
+
 class RunFolder:
     """One resumable run; see the module docstring."""
 
@@ -106,7 +111,7 @@ class RunFolder:
         if run_json.is_file():
             old = json.loads(run_json.read_text(encoding="utf-8"))
             if old.get("key") != manifest["key"]:
-                raise ConfigError("out", str(path),
+                raise StaleRunError("out", str(path),
                                   f"holds a run of another configuration ({old.get('method')} "
                                   f"on {old.get('suite')}, key {str(old.get('key'))[:12]}); "
                                   "use a new --out")

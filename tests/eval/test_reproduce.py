@@ -1,0 +1,44 @@
+"""Parts of `wavego reproduce` that run without episodes: figures from trajectory files,
+stale run folders moved aside."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from wavego.eval.harness import prepare
+from wavego.eval.reproduce import _episode_trajectories, _prepare, load_suite
+
+
+def test_trajectory_figure_draws_the_methods_that_left_a_trace(tmp_path: Path) -> None:
+    suites = {s: load_suite(s, 1)[0] for s in ("id", "scene_ood")}
+    assert _episode_trajectories(tmp_path, suites) == []  # nothing ran: no figure
+    assert not (tmp_path / "trajectories.png").exists()
+    spec = suites["id"][0]
+    folder = tmp_path / "runs" / "id" / "navwam" / "episodes" / spec.id
+    folder.mkdir(parents=True)
+    x, y, _ = spec.start
+    (folder / "trajectory.json").write_text(json.dumps(
+        {"every_ticks": 10, "trace": [[x, y], [x + 0.1, y], [x + 0.2, y + 0.1]]}))
+    assert _episode_trajectories(tmp_path, suites) == ["trajectories.png"]
+    assert (tmp_path / "trajectories.png").stat().st_size > 10_000
+
+
+def test_a_run_of_another_configuration_is_moved_aside_not_resumed(tmp_path: Path) -> None:
+    episodes, sha = load_suite("id", 2)
+    folder = tmp_path / "runs" / "id" / "oracle"
+    first = prepare("oracle", episodes, folder, episodes_sha256=sha)
+    assert len(first.tasks) == 2
+    run_json = folder / "run.json"
+    body = json.loads(run_json.read_text())
+    body["key"] = "0" * 64  # as if a checkpoint had been retrained since
+    run_json.write_text(json.dumps(body))
+    (folder / "episodes.jsonl").write_text('{"episode_id": "id-0000"}\n')
+    with pytest.warns(UserWarning, match="another configuration"):
+        again = _prepare("oracle", episodes, folder, ".", sha)
+    assert len(again.tasks) == 2  # nothing stale resumed
+    aside = tmp_path / "runs" / "id" / "oracle.stale-000000000000"
+    assert (aside / "episodes.jsonl").is_file()  # nothing deleted
+    assert json.loads((folder / "run.json").read_text())["key"] != body["key"]

@@ -129,9 +129,13 @@ def reproduce(out: str | Path, *, quick: bool = False, sizes: Sizes | None = Non
 
     calib = find_calibration(root)
     calib_link = None
+    reliability: list[str] = []
     if calib is not None:
         shutil.copyfile(calib, out_p / "calibration.md")
         calib_link = "calibration.md"
+        for png in sorted(calib.parent.glob("*.png"), key=lambda q: (len(q.name), q.name)):
+            shutil.copyfile(png, out_p / png.name)
+            reliability.append(png.name)
     timing["total_s"] = time.perf_counter() - t_start
     timing["load_avg_end"] = os.getloadavg()[0]  # 1-min load: was the machine shared?
     res = Results(rows=rows, not_run=not_run, settling=settle,
@@ -140,7 +144,7 @@ def reproduce(out: str | Path, *, quick: bool = False, sizes: Sizes | None = Non
                   calibration=calib_link, sizes={**asdict(sz), "probes": sz.probes},
                   timing=timing, n_boot=sz.n_boot)
     extra = _episode_trajectories(out_p, {k: v[0] for k, v in suites.items()})
-    extra += _trajectory(out_p, long, root)
+    extra += _trajectory(out_p, long, root) + reliability
     report = write_report(res, out_p, _header(res, quick, workers, backend, argv),
                           extra_figures=extra)
     if docs is not None:

@@ -8,6 +8,7 @@ until separation (the floor is excluded by construction: nothing collides with i
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -77,13 +78,17 @@ def spl_term(success: bool, l_star: float, length: float) -> float:
     return l_star / max(l_star, length)
 
 
+@functools.lru_cache(maxsize=16)
 def footprint_points(length: float, width: float, spacing: float = 0.08) -> np.ndarray:
-    """Sample points (M, 2) on and inside the robot rectangle, in the body frame."""
+    """Sample points (M, 2) on and inside the robot rectangle, in the body frame (cached and
+    read-only: the evaluator builds an oracle for every reaction check)."""
     nx = max(2, math.ceil(length / spacing) + 1)
     ny = max(2, math.ceil(width / spacing) + 1)
     gx, gy = np.meshgrid(np.linspace(-length / 2, length / 2, nx),
                          np.linspace(-width / 2, width / 2, ny))
-    return np.stack([gx.ravel(), gy.ravel()], axis=1)
+    pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    pts.setflags(write=False)
+    return pts
 
 
 def integrate_drive(pose: Pose, drive: Sequence[float], duration: float,

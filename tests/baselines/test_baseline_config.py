@@ -1,8 +1,10 @@
-"""Baseline configs: the shipped files match the main model's budget; bad fields are refused."""
+"""Baseline configs: the shipped files match the main model's data split and its whole training
+budget (every stage of scripts/train_predictor.sh); bad fields are refused."""
 
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 from baseline_helpers import ROOT, tiny
@@ -18,7 +20,14 @@ def test_shipped_config_has_the_main_models_data_split_and_budget(method: str) -
     main = TrainConfig.load(ROOT / "configs" / "predictor_default.json")
     assert cfg.method == method
     t = cfg.train
-    assert (t.steps, t.batch_size, t.seed) == (main.steps, main.batch_size, main.seed)
+    # the budget is the whole chain that builds the shipped predictor, stage by stage
+    chain = re.findall(r"--config (configs/\S+\.json)",
+                       (ROOT / "scripts" / "train_predictor.sh").read_text())
+    assert len(chain) == 3
+    stages = [TrainConfig.load(ROOT / c) for c in chain]
+    assert t.steps == sum(s.steps for s in stages) == 7500
+    assert {s.batch_size for s in stages} == {t.batch_size}
+    assert (t.batch_size, t.seed) == (main.batch_size, main.seed)
     assert (t.val_fraction, t.lr, t.warmup_steps) == (main.val_fraction, main.lr,
                                                        main.warmup_steps)
     assert t.model == main.model  # the same encoders' shape

@@ -12,8 +12,6 @@ interrupted run to the bit-identical result. On completion: the checkpoint folde
 
 from __future__ import annotations
 
-import platform
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,7 +19,6 @@ from typing import Any
 import numpy as np
 import torch
 from torch import nn
-from tqdm import tqdm
 
 from wavego.baselines.checkpoint import MANIFEST, save_baseline
 from wavego.baselines.config import TERMS_USED, BaselineConfig
@@ -32,11 +29,13 @@ from wavego.predictor.losses import TargetEncoder
 from wavego.predictor.model import ObsEncoder, n_params
 from wavego.predictor.tensors import batch_inputs, batch_targets
 from wavego.predictor.train import Sampler, TrainResult, lr_at
+from wavego.predictor.train_state import STATE_DIR as STATE_DIR  # re-exported
 from wavego.predictor.train_state import (
-    STATE_DIR,
-    STATE_JSON,
-    read_state_files,
-    restore_state,
+    LoopSpec,
+    load_matching,
+    manifest_record,
+    remove_state,
+    run_loop,
     save_state_files,
 )
 
@@ -80,17 +79,8 @@ def _save_state(folder: Path, st: _State, cfg: BaselineConfig) -> None:
 
 
 def _load_state(folder: Path, cfg: BaselineConfig) -> _State | None:
-    found = read_state_files(folder)
-    if found is None:
-        return None
-    meta, tensors = found
-    if BaselineConfig.from_dict(meta["config"]) != cfg:
-        raise ConfigError("config", str(folder / STATE_DIR / STATE_JSON), "differs from the "
-                          "config of the interrupted run; resume with the same config or start "
-                          "a fresh --out")
-    st = _fresh(cfg)
-    restore_state(st, meta, tensors)
-    return st
+    return load_matching(folder, lambda c: BaselineConfig.from_dict(c) == cfg,
+                         lambda: _fresh(cfg))
 
 
 def _step(st: _State, cfg: BaselineConfig, data: Sampler) -> dict[str, float]:
@@ -131,10 +121,6 @@ def _validate(st: _State, cfg: BaselineConfig, data: Sampler) -> dict[str, float
     return acc
 
 
-def _mean(rows: list[dict[str, float]]) -> dict[str, float]:
-    return {k: float(np.mean([r[k] for r in rows])) for k in (rows[0] if rows else ())}
-
-
 def train_baseline(cfg: BaselineConfig, data: Sampler, val: Sampler | None, out: str | Path,
                    resume: bool = False, progress: bool = True, stop_after: int | None = None,
                    record: dict[str, Any] | None = None, keep_state: bool = False
@@ -149,49 +135,22 @@ def train_baseline(cfg: BaselineConfig, data: Sampler, val: Sampler | None, out:
         if resume and (folder / MANIFEST).is_file():
             raise CheckpointError(folder, "already complete (no training state to resume)")
         st = _fresh(cfg)
-    window: list[dict[str, float]] = []
-    bar = tqdm(total=t.steps, initial=st.step, disable=not progress, unit="step",
-               desc=f"train {cfg.method}", dynamic_ncols=True)
-    t_last = time.perf_counter()
-    while st.step < t.steps:
-        window.append(_step(st, cfg, data))
-        now = time.perf_counter()
-        st.wall_s += now - t_last
-        t_last = now
-        bar.update(1)
-        if st.step % t.log_every == 0 or st.step == t.steps:
-            row = {"step": float(st.step), **_mean(window)}
-            st.history.append(row)
-            window = []
-            bar.set_postfix(loss=f"{row['loss']:.3f}")
-        if val is not None and (st.step % t.val_every == 0 or st.step == t.steps):
-            st.val_history.append({"step": float(st.step), **_validate(st, cfg, val)})
-            t_last = time.perf_counter()  # validation time is not training time
-        if st.step % t.ckpt_every == 0 or st.step == t.steps:
-            _save_state(folder, st, cfg)
-            t_last = time.perf_counter()
-        if stop_after is not None and st.step >= stop_after:
-            break
-    bar.close()
-    done = st.step >= t.steps
-    final = {k: v for k, v in st.history[-1].items() if k != "step"} if st.history else {}
-    last_val = dict(st.val_history[-1]) if st.val_history else {}
-    sps = st.step * t.batch_size / max(st.wall_s, 1e-9)
-    if done:
-        rec = {**(record or {}), "method": cfg.method, "seed": t.seed, "steps": st.step,
-               "batch_size": t.batch_size, "samples_seen": st.step * t.batch_size,
-               "wall_s": round(st.wall_s, 1), "samples_per_s": round(sps, 1),
-               "final_train": final, "final_val": last_val, "n_params": n_params(st.model),
-               "torch": torch.__version__, "threads": t.num_threads,
-               "machine": platform.processor() or platform.machine(),
-               "loss_terms": sorted(TERMS_USED[cfg.method])}
+    spec = LoopSpec(t.steps, t.batch_size, t.log_every, t.val_every, t.ckpt_every)
+    run = st  # the loop's closures see the narrowed type
+    loop = run_loop(run, spec, step=lambda: _step(run, cfg, data),
+                    validate=None if val is None else (lambda: _validate(run, cfg, val)),
+                    save=lambda: _save_state(folder, run, cfg), desc=f"train {cfg.method}",
+                    progress=progress, stop_after=stop_after)
+    if loop.done:
+        rec = {**(record or {}), "method": cfg.method, **manifest_record(
+            st, spec, loop, seed=t.seed, threads=t.num_threads, n_params=n_params(st.model),
+            loss_terms=sorted(TERMS_USED[cfg.method]))}
         save_baseline(folder, st.model, cfg, rec)
         plot_curves(folder / CURVES, st.history, st.val_history, cfg.method)
         if not keep_state:
-            for f in (folder / STATE_DIR).glob("*"):
-                f.unlink()
-            (folder / STATE_DIR).rmdir()
-    return TrainResult(folder, st.step, st.wall_s, sps, final, last_val, done)
+            remove_state(folder)
+    return TrainResult(folder, st.step, st.wall_s, loop.samples_per_s, loop.final_train,
+                       loop.final_val, loop.done)
 
 
 def plot_curves(path: Path, history: list[dict[str, float]],

@@ -16,8 +16,6 @@ replaced by ones); validation samples the held-out scenes the same way with a fi
 from __future__ import annotations
 
 import math
-import platform
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -25,9 +23,7 @@ from typing import Any, Protocol
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
-from wavego.errors import ConfigError
 from wavego.predictor.batch import Batch
 from wavego.predictor.checkpoint import (
     CheckpointError,
@@ -38,11 +34,13 @@ from wavego.predictor.config import TrainConfig
 from wavego.predictor.losses import TERMS, TargetEncoder, compute_losses
 from wavego.predictor.model import WorldActionModel, build_model, n_params
 from wavego.predictor.tensors import batch_inputs, batch_targets
+from wavego.predictor.train_state import STATE_DIR as STATE_DIR  # re-exported
 from wavego.predictor.train_state import (
-    STATE_DIR,
-    STATE_JSON,
-    read_state_files,
-    restore_state,
+    LoopSpec,
+    load_matching,
+    manifest_record,
+    remove_state,
+    run_loop,
     save_state_files,
 )
 
@@ -130,17 +128,8 @@ def save_state(folder: Path, st: TrainState, cfg: TrainConfig) -> None:
 
 
 def load_state(folder: Path, cfg: TrainConfig) -> TrainState | None:
-    found = read_state_files(folder)
-    if found is None:
-        return None
-    meta, tensors = found
-    if TrainConfig.from_dict(meta["config"]) != cfg:
-        raise ConfigError("config", str(folder / STATE_DIR / STATE_JSON), "differs from the "
-                          "config of the interrupted run; resume with the same config or start "
-                          "a fresh --out")
-    st = fresh_state(cfg)
-    restore_state(st, meta, tensors)
-    return st
+    return load_matching(folder, lambda c: TrainConfig.from_dict(c) == cfg,
+                         lambda: fresh_state(cfg))
 
 
 # ---------------------------------------------------------------- steps
@@ -183,11 +172,6 @@ def validate(st: TrainState, cfg: TrainConfig, data: Sampler) -> dict[str, float
     return acc
 
 
-def _mean(rows: list[dict[str, float]]) -> dict[str, float]:
-    keys = rows[0].keys() if rows else ()
-    return {k: float(np.mean([r[k] for r in rows])) for k in keys}
-
-
 def train(cfg: TrainConfig, data: Sampler, val: Sampler | None, out: str | Path,
           resume: bool = False, progress: bool = True, stop_after: int | None = None,
           record: dict[str, Any] | None = None, keep_state: bool = False,
@@ -211,52 +195,25 @@ def train(cfg: TrainConfig, data: Sampler, val: Sampler | None, out: str | Path,
         st = fresh_state(cfg)
         if init is not None:
             init_from(st, init, cfg)
-    window: list[dict[str, float]] = []
-    bar = tqdm(total=cfg.steps, initial=st.step, disable=not progress, unit="step",
-               desc="train", dynamic_ncols=True)
-    t_last = time.perf_counter()
-    while st.step < cfg.steps:
-        window.append(train_step(st, cfg, data))
-        now = time.perf_counter()
-        st.wall_s += now - t_last
-        t_last = now
-        bar.update(1)
-        if st.step % cfg.log_every == 0 or st.step == cfg.steps:
-            row = {"step": float(st.step), **_mean(window)}
-            st.history.append(row)
-            window = []
-            bar.set_postfix(loss=f"{row['loss']:.3f}", fut=f"{row['future']:.3f}",
-                            act=f"{row['action']:.2f}", mode=f"{row['mode']:.3f}")
-        if val is not None and (st.step % cfg.val_every == 0 or st.step == cfg.steps):
-            st.val_history.append({"step": float(st.step), **validate(st, cfg, val)})
-            t_last = time.perf_counter()  # validation time is not training time
-        if st.step % cfg.ckpt_every == 0 or st.step == cfg.steps:
-            save_state(folder, st, cfg)
-            t_last = time.perf_counter()
-        if on_step is not None:
-            on_step(st)
-        if stop_after is not None and st.step >= stop_after:
-            break
-    bar.close()
-    done = st.step >= cfg.steps
-    final = {k: v for k, v in st.history[-1].items() if k != "step"} if st.history else {}
-    last_val = {k: v for k, v in st.val_history[-1].items()} if st.val_history else {}
-    sps = st.step * cfg.batch_size / max(st.wall_s, 1e-9)
-    if done:
-        rec = {**(record or {}), "seed": cfg.seed, "steps": st.step,
-               "batch_size": cfg.batch_size, "samples_seen": st.step * cfg.batch_size,
-               "wall_s": round(st.wall_s, 1), "samples_per_s": round(sps, 1),
-               "final_train": final, "final_val": last_val, "n_params": n_params(st.model),
-               "torch": torch.__version__, "threads": cfg.num_threads,
-               "machine": platform.processor() or platform.machine(),
-               "loss_terms": list(TERMS)}
+    spec = LoopSpec(cfg.steps, cfg.batch_size, cfg.log_every, cfg.val_every, cfg.ckpt_every)
+    run = st  # the loop's closures see the narrowed type
+    loop = run_loop(
+        run, spec, step=lambda: train_step(run, cfg, data),
+        validate=None if val is None else (lambda: validate(run, cfg, val)),
+        save=lambda: save_state(folder, run, cfg), desc="train", progress=progress,
+        postfix=lambda row: {"loss": f"{row['loss']:.3f}", "fut": f"{row['future']:.3f}",
+                             "act": f"{row['action']:.2f}", "mode": f"{row['mode']:.3f}"},
+        on_step=on_step, stop_after=stop_after)
+    if loop.done:
+        rec = {**(record or {}), **manifest_record(
+            st, spec, loop, seed=cfg.seed, threads=cfg.num_threads,
+            n_params=n_params(st.model), loss_terms=list(TERMS))}
         save_checkpoint(folder, st.model, cfg, rec)
         plot_curves(folder / CURVES, st.history, st.val_history)
         if not keep_state:
-            for f in (folder / STATE_DIR).glob("*"):
-                f.unlink()
-            (folder / STATE_DIR).rmdir()
-    return TrainResult(folder, st.step, st.wall_s, sps, final, last_val, done)
+            remove_state(folder)
+    return TrainResult(folder, st.step, st.wall_s, loop.samples_per_s, loop.final_train,
+                       loop.final_val, loop.done)
 
 
 def plot_curves(path: Path, history: list[dict[str, float]],

@@ -1,22 +1,34 @@
-"""The resumable training state on disk, shared by the predictor's and the baselines' trainers.
+"""The resumable training state and the training loop, shared by the predictor's and the
+baselines' trainers (each supplies its own step, validation and checkpoint writer).
 
 ``OUT/train_state/state.json`` names one ``state-<step>.safetensors`` (model, optional EMA
 target, optimiser slots, torch generator) with its sha256 and holds the rest as JSON (step,
 wall time, config, optimiser param groups, numpy generator state, loss histories). The JSON
 is replaced atomically after the tensors are written, then older tensor files are removed,
 so an interruption at any point leaves one consistent state.
+
+`run_loop` steps a state to its budget: loss windows averaged every ``log_every`` steps,
+validation every ``val_every`` (not counted as training time), state files every
+``ckpt_every``, a progress bar; `load_matching` resumes only a state of the same config;
+`manifest_record` is what both trainers' manifests record about the run.
 """
 
 from __future__ import annotations
 
 import json
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 import torch
 from torch import nn
+from tqdm import tqdm
 
+from wavego.errors import ConfigError
 from wavego.predictor.checkpoint import read_safetensors, write_safetensors, write_text
 
 STATE_DIR, STATE_JSON = "train_state", "state.json"
@@ -98,3 +110,102 @@ def restore_state(st: Resumable, meta: dict[str, Any], tensors: dict[str, torch.
     st.rng.bit_generator.state = meta["rng_numpy"]
     st.step, st.wall_s = int(meta["step"]), float(meta["wall_s"])
     st.history, st.val_history = meta["history"], meta["val_history"]
+
+
+S = TypeVar("S", bound=Resumable)
+
+
+def load_matching(folder: Path, same_config: Callable[[dict[str, Any]], bool],
+                  fresh: Callable[[], S]) -> S | None:
+    """The interrupted run's state in ``folder`` restored into ``fresh()``; None when there is
+    none; `ConfigError` when it was trained with another config (``same_config`` says)."""
+    found = read_state_files(folder)
+    if found is None:
+        return None
+    meta, tensors = found
+    if not same_config(meta["config"]):
+        raise ConfigError("config", str(folder / STATE_DIR / STATE_JSON), "differs from the "
+                          "config of the interrupted run; resume with the same config or start "
+                          "a fresh --out")
+    st = fresh()
+    restore_state(st, meta, tensors)
+    return st
+
+
+def remove_state(folder: Path) -> None:
+    """Delete ``folder/train_state`` (after the checkpoint is written)."""
+    for f in (folder / STATE_DIR).glob("*"):
+        f.unlink()
+    (folder / STATE_DIR).rmdir()
+
+
+@dataclass(frozen=True)
+class LoopSpec:
+    steps: int
+    batch_size: int
+    log_every: int
+    val_every: int
+    ckpt_every: int
+
+
+@dataclass(frozen=True)
+class LoopOutcome:
+    done: bool
+    final_train: dict[str, float]  # the last logged window's mean losses
+    final_val: dict[str, float]  # the last validation (with its step)
+    samples_per_s: float
+
+
+def _mean(rows: list[dict[str, float]]) -> dict[str, float]:
+    keys = rows[0].keys() if rows else ()
+    return {k: float(np.mean([r[k] for r in rows])) for k in keys}
+
+
+def run_loop(st: S, spec: LoopSpec, *, step: Callable[[], dict[str, float]],
+             validate: Callable[[], dict[str, float]] | None, save: Callable[[], None],
+             desc: str, progress: bool = True,
+             postfix: Callable[[dict[str, float]], dict[str, str]] | None = None,
+             on_step: Callable[[S], None] | None = None,
+             stop_after: int | None = None) -> LoopOutcome:
+    """Call ``step`` until ``st.step`` reaches ``spec.steps`` (or ``stop_after``)."""
+    window: list[dict[str, float]] = []
+    bar = tqdm(total=spec.steps, initial=st.step, disable=not progress, unit="step",
+               desc=desc, dynamic_ncols=True)
+    t_last = time.perf_counter()
+    while st.step < spec.steps:
+        window.append(step())
+        now = time.perf_counter()
+        st.wall_s += now - t_last
+        t_last = now
+        bar.update(1)
+        if st.step % spec.log_every == 0 or st.step == spec.steps:
+            row = {"step": float(st.step), **_mean(window)}
+            st.history.append(row)
+            window = []
+            bar.set_postfix(postfix(row) if postfix else {"loss": f"{row['loss']:.3f}"})
+        if validate is not None and (st.step % spec.val_every == 0 or st.step == spec.steps):
+            st.val_history.append({"step": float(st.step), **validate()})
+            t_last = time.perf_counter()  # validation time is not training time
+        if st.step % spec.ckpt_every == 0 or st.step == spec.steps:
+            save()
+            t_last = time.perf_counter()
+        if on_step is not None:
+            on_step(st)
+        if stop_after is not None and st.step >= stop_after:
+            break
+    bar.close()
+    final = {k: v for k, v in st.history[-1].items() if k != "step"} if st.history else {}
+    last_val = dict(st.val_history[-1]) if st.val_history else {}
+    sps = st.step * spec.batch_size / max(st.wall_s, 1e-9)
+    return LoopOutcome(st.step >= spec.steps, final, last_val, sps)
+
+
+def manifest_record(st: Resumable, spec: LoopSpec, out: LoopOutcome, *, seed: int,
+                    threads: int, n_params: int, loss_terms: list[str]) -> dict[str, Any]:
+    """What a finished run's manifest records about its training."""
+    return {"seed": seed, "steps": st.step, "batch_size": spec.batch_size,
+            "samples_seen": st.step * spec.batch_size, "wall_s": round(st.wall_s, 1),
+            "samples_per_s": round(out.samples_per_s, 1), "final_train": out.final_train,
+            "final_val": out.final_val, "n_params": n_params, "torch": torch.__version__,
+            "threads": threads, "machine": platform.processor() or platform.machine(),
+            "loss_terms": loss_terms}

@@ -161,3 +161,20 @@ def test_true_obstacle_query_finds_the_first_colliding_command() -> None:
     hit = w.queued_commands_hit([(1.0, 0.0, 0.0)] * 40)
     assert hit == 36
     assert w.queued_commands_hit([(0.0, 0.0, 1.0)] * 10) is None
+
+
+def test_a_yielding_mover_stops_for_a_robot_standing_on_its_path() -> None:
+    from wavego.sim.schedule import MovingObstacle
+    from wavego.sim.yielding import YieldConfig, YieldingMover
+
+    mover = MovingObstacle(radius=0.2, height=1.0, rgba=(1.0, 0.0, 0.0, 1.0),
+                           waypoints=((5.0, 0.0), (-0.5, 0.0)), speed=0.8)
+    hits = {}
+    for enabled in (False, True):
+        cfg = SimConfig(movers=YieldConfig(enabled=enabled))
+        w = World(_scene(), (0.0, 0.0, 0.0), [mover], cfg, np.random.default_rng(0))
+        assert isinstance(w.movers[0], YieldingMover) is enabled
+        _drive(w, (0.0, 0.0, 0.0), 300)  # 6 s standing on its path
+        hits[enabled] = w.tally.collisions
+    assert hits[False] >= 1  # the scheduled mover walks into the robot ...
+    assert hits[True] == 0  # ... the yielding one does not

@@ -18,6 +18,8 @@ from wavego.executor.depth_points import DepthObstacles
 from wavego.robot_spec import RobotSpec
 from wavego.types import F64, Drive, Observation
 
+_DEEPER = 1e-3  # m: growth of a point's penetration that counts as pushing into it
+
 
 @dataclass(frozen=True, eq=False)
 class ScanGeometry:
@@ -150,8 +152,9 @@ class ClearanceChecker:
         is added), follows ``drive`` for its remaining ``hold`` time, then each command of
         ``queue`` (the rest of the prefix) for ``step_s``, then a reaction time and the
         braking distance v²/(2a) of the last command at constant speed. A point already inside
-        the footprint at the start (the robot touches something) blocks every motion except
-        one that moves away from it at each sample, so the robot can always back away.
+        the inflated footprint at the start (the robot is closer than the margin) blocks only
+        a motion that pushes it deeper at some sample, so the robot can always back or slide
+        away from a wall, never into it.
 
         Hot path (every tick): sample poses are plain floats, hit points are first cut to the
         sweep's bounding box, and only the survivors get the exact per-sample test; the
@@ -181,14 +184,16 @@ class ClearanceChecker:
         return clear
 
     def _sweep(self, px: F64, py: F64, drive: Drive, first: float, queue: tuple[Drive, ...],
-               step_s: float, tail: float) -> bool:
+               step_s: float, tail: float, margin: float | None = None) -> bool:
         """The exact test for one point set (body frame at its capture; ``first`` includes
-        its age)."""
+        its age), with the footprint inflated by ``margin`` (default: the configured one)."""
         if px.size == 0:
             return True
         cfg = self._cfg
-        hl, hw = self._half_l + cfg.margin, self._half_w + cfg.margin
-        xs, ys, th = _sweep_poses(drive, first, queue, step_s, tail, cfg.sample_dt, cfg.margin)
+        inflate = cfg.margin if margin is None else margin
+        hl, hw = self._half_l + inflate, self._half_w + inflate
+        xs, ys, th = _sweep_poses(drive, first, queue, step_s, tail, cfg.sample_dt,
+                                  max(inflate, 0.01))
         r = math.hypot(hl, hw)
         box = (px >= xs.min() - r) & (px <= xs.max() + r) & (py >= ys.min() - r) \
             & (py <= ys.max() + r)
@@ -198,8 +203,11 @@ class ClearanceChecker:
         c, s = np.cos(th)[:, None], np.sin(th)[:, None]  # (S, 1)
         dx, dy = px[None, :] - xs[:, None], py[None, :] - ys[:, None]  # (S, P')
         bx, by = c * dx + s * dy, c * dy - s * dx  # each sample's body frame
-        depth = np.minimum(hl - np.abs(bx), hw - np.abs(by))  # > 0: inside
-        return not bool(((depth[1:] > 0.0) & (depth[1:] >= depth[0] - 1e-3)).any())
+        depth = np.minimum(hl - np.abs(bx), hw - np.abs(by))  # (S, P') > 0: inside
+        # a point that enters the inflated footprint blocks; one already inside blocks only
+        # when the motion pushes it deeper (penetration never grows, so backing out of a
+        # corner or sliding off a wall stays possible: no deadlock against a wall)
+        return not bool(((depth[1:] > 0.0) & (depth[1:] > depth[0] + _DEEPER)).any())
 
     def ring_clear(self, obs: Observation, distance: float) -> bool:
         """True when no beam returns within ``distance`` of the footprint edge."""
@@ -207,15 +215,24 @@ class ClearanceChecker:
         return bool((geom.gap >= distance).all())
 
     def emergency(self, obs: Observation, drive: Drive) -> bool:
-        """True when a return lies within the stop distance in the direction of motion.
+        """True when the motion is about to run into a return.
 
-        Independent of the interruption switch, deliberately simple: beams in a cone around
-        the commanded planar direction, range minus footprint extent below the threshold.
-        Beams are evenly spaced, so the cone is a contiguous (wrapping) run of beam indices.
+        Independent of the interruption switch, deliberately simple. At or above the speed
+        floor: a return within the stop distance in a cone around the commanded planar
+        direction (range minus footprint extent below the threshold; beams are evenly
+        spaced, so the cone is a contiguous, wrapping run of beam indices) — translation
+        *towards* an obstacle; motion away from it passes. Below the floor (a turn in place,
+        a creep): the true footprint swept over the next ``estop_horizon`` s must not push
+        into a return, so a robot next to a wall can still turn free of it.
         """
         speed = math.hypot(drive[0], drive[1])
-        if speed < 1e-6:
-            return False
+        cfg = self._cfg
+        if speed < cfg.estop_speed_floor:
+            if speed < 1e-6 and abs(drive[2]) < 1e-6:
+                return False
+            geom = self.scan(obs)
+            return not self._sweep(geom.px, geom.py, drive, cfg.estop_horizon, (), 0.0, 0.0,
+                                   margin=0.0)
         geom = self.scan(obs)
         n = geom.ranges.shape[0]
         step = 2.0 * math.pi / n

@@ -76,6 +76,11 @@ class ClearanceConfig:
     sample_dt: float = 0.1  # s at most between swept-footprint samples (also <= margin apart)
     estop_distance: float = 0.12  # m from the footprint edge along the direction of motion
     estop_half_angle: float = 0.6  # rad, half-width of the cone around the motion direction
+    # below this planar speed (m/s) the e-stop judges the motion by its swept true footprint
+    # over estop_horizon s instead of the cone: a turn in place or a creep beside a wall is
+    # stopped only when it would push into a return, never merely for being near one
+    estop_speed_floor: float = 0.05
+    estop_horizon: float = 0.1
     # sweep the whole rest of the prefix (True) or only the command about to be published
     prefix_lookahead: bool = True
     # obstacle points from the depth image too (what the LiDAR plane misses); None: LiDAR only
@@ -124,6 +129,26 @@ class GateConfig:
 
 
 @dataclass(frozen=True)
+class BackoffConfig:
+    """Clearing moves the executor makes itself (`wavego.executor.backoff`)."""
+
+    enabled: bool = True
+    speed: float = 0.1  # m/s, slow: well inside every mode's limits
+    max_distance: float = 0.2  # m, the longest clearing move
+    resolution: float = 0.01  # m between the move lengths tried
+    min_gain: float = 0.01  # m: a move must widen the smallest gap at least this much
+    gate_extra: float = 0.02  # m beyond the gate's free ring that a clearing move aims for
+    boxed_cancels: int = 3  # clearance/e-stop cancels in a row, no step completed: boxed in
+    boxed_gain: float = 0.05  # m a boxed-in robot widens its smallest gap by
+
+    def __post_init__(self) -> None:
+        _check_positive(self)
+        if self.resolution > self.max_distance:
+            raise ConfigError("resolution", self.resolution,
+                              f"must not exceed max_distance {self.max_distance}")
+
+
+@dataclass(frozen=True)
 class RuntimeConfig:
     """Everything the runtime needs besides the plug-ins."""
 
@@ -132,6 +157,7 @@ class RuntimeConfig:
     clearance: ClearanceConfig = field(default_factory=ClearanceConfig)
     residual: ResidualConfig = field(default_factory=ResidualConfig)
     gate: GateConfig = field(default_factory=GateConfig)
+    backoff: BackoffConfig = field(default_factory=BackoffConfig)
     candidates: tuple[int, ...] = (4, 8, 16)  # the candidate prefix lengths 𝒦
     interruption: bool = True  # False: the no-interruption ablation (estop stays on)
     terminal_mode: Mode | None = None  # episode's terminal-mode requirement, if any

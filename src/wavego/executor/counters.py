@@ -29,6 +29,7 @@ class Counters:
     transitions_failed: int = 0  # dispatched, then not confirmed
     postures_dispatched: int = 0
     postures_rejected: int = 0
+    clearing_moves: int = 0  # executor-made moves away from the nearest returns (backoff.py)
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {}

@@ -77,14 +77,18 @@ class HeuristicRiskEstimator:
         hazard = np.full(h, w.base)
         hazard += w.disagreement * prediction.disagreement
         hazard += w.entropy * prediction.action_entropy
+        # a step that holds still does what K = 0 (stop and re-sense) would do: proximity
+        # and dynamic hazard count on the steps that move, so waiting beside a wall or for
+        # a mover to pass is not itself a risk that keeps K = 0 for ever
+        moving = _moving(prediction.action, w.step_dt)
         dynamic = prediction.extra.get("dynamic")
         if dynamic is not None:
-            hazard += w.dynamic * np.clip(dynamic, 0.0, None)
+            hazard += w.dynamic * np.clip(dynamic, 0.0, None) * moving
         changed = np.fromiter((m != observation.mode for m in prediction.mode), bool, h)
         hazard += w.mode_change * changed
         age = observation.t - observation.lidar_stamp
         hazard += w.sensor_age * max(0.0, age - w.nominal_age)
-        hazard += w.proximity * self._proximity(observation, prediction)
+        hazard += w.proximity * self._proximity(observation, prediction) * moving
         risk: F64 = 1.0 - np.exp(-hazard)
         return risk
 
@@ -103,6 +107,17 @@ class HeuristicRiskEstimator:
         gap = d - self._half_length
         prox: F64 = np.clip(1.0 - gap / w.proximity_scale, 0.0, 1.0)
         return prox
+
+
+_STILL_M = 1e-3  # m (and rad at the footprint's half length) a step moves at most to count still
+
+
+def _moving(action: F64, dt: float, half_length: float = 0.35) -> F64:
+    """(H,) 1.0 where a step moves the body (translation, or rotation at the footprint's
+    end) by more than `_STILL_M`, else 0.0."""
+    travel = np.hypot(action[:, 0], action[:, 1]) * dt + np.abs(action[:, 2]) * dt * half_length
+    out: F64 = (travel > _STILL_M).astype(np.float64)
+    return out
 
 
 def _integrate(action: F64, dt: float) -> tuple[F64, F64]:

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 from wavego.errors import InvalidValue
 from wavego.executor.audit import AuditSink, ExecutionRecord, MemoryAudit, ObsSummary
+from wavego.executor.backoff import ClearingPlan, plan_clearing
 from wavego.executor.checks import CheckInput, RuntimeChecks
 from wavego.executor.clearance import ClearanceChecker
 from wavego.executor.config import RuntimeConfig
@@ -88,6 +89,16 @@ class _Prefix:
     command: Command | None = None
     previous: Drive = ZERO_DRIVE
     settle_deadline: float | None = None
+
+
+@dataclass
+class _Clearing:
+    """An executor-made clearing move in progress (`wavego.executor.backoff`)."""
+
+    plan: ClearingPlan
+    reason: VetoCode
+    ends_at: float | None = None  # set when its command is first published
+    command: Command | None = None
 
 
 @dataclass
@@ -154,6 +165,8 @@ class Runtime:
         self._pending: _Pending | None = None
         self._buffered: Prediction | None = None
         self._confirm: _Confirm | None = None
+        self._clearing: _Clearing | None = None
+        self._boxed = 0  # clearance/e-stop cancels in a row with no command step completed
         self._renew: tuple[float, float] | None = None
         self._configured_at = -math.inf
         self._published: Command | None = None
@@ -215,6 +228,8 @@ class Runtime:
     def _decide(self, obs: Observation) -> Command:
         if self._confirm is not None and not self._step_confirm(obs):
             return self._hold_stop(obs, VetoCode.OK, "await confirmation")
+        if self._clearing is not None:
+            return self._clearing_tick(obs, self._clearing)
         if self._prefix is None:
             self._try_start(obs)
         if self._prefix is None:
@@ -229,6 +244,7 @@ class Runtime:
         if p is None:  # pragma: no cover - guarded by the caller
             return self._hold_stop(obs, VetoCode.OK, "no prefix")
         if p.ticks >= self.config.timing.ticks_per_step:
+            self._boxed = 0  # a whole command step ran: not boxed in
             p.index += 1
             p.ticks = 0
             p.previous = p.command.drive if p.command is not None else ZERO_DRIVE
@@ -317,6 +333,9 @@ class Runtime:
                                          selection=p.selection, offset=step.offset, gate=gamma,
                                          posture=step.posture, mode=step.mode,
                                          note="event refused by the gate"))
+            if gamma.veto is VetoCode.GATE_CLEAR:  # too close to something: move away first
+                self._start_clearing(obs, gamma.veto, self.config.gate.clearance
+                                     + self.config.backoff.gate_extra)
             return self._hold_stop(obs, gamma.veto, "event refused")
         cmd = Command(kind=step.kind, posture=step.posture, mode=step.mode, stamp=obs.t,
                       ttl=self.robot.command_ttl, offset=step.offset,
@@ -375,7 +394,56 @@ class Runtime:
         self._drop_predictions(veto)
         self._renew = (obs.rgbd_stamp, obs.lidar_stamp)
         offset = p.steps[min(p.index, len(p.steps) - 1)].offset if p else 0
-        return self._new_stop(obs, veto, "cancel", p, offset, gamma)
+        stop = self._new_stop(obs, veto, "cancel", p, offset, gamma)
+        if veto in (VetoCode.CLEARANCE, VetoCode.ESTOP):
+            self._boxed += 1
+            if self._boxed >= self.config.backoff.boxed_cancels:
+                self._boxed = 0
+                gap = float(self._clearance.scan(obs).gap.min())
+                self._start_clearing(obs, veto, gap + self.config.backoff.boxed_gain)
+        return stop
+
+    # ------------------------------------------------------------ clearing moves
+
+    def _start_clearing(self, obs: Observation, reason: VetoCode, need: float) -> None:
+        """Plan a clearing move towards a free gap of ``need`` m (none when impossible)."""
+        cfg = self.config.backoff
+        if not cfg.enabled or obs.proprio.transition_active:
+            return
+        geom = self._clearance.scan(obs)
+        plan = plan_clearing(geom.px, geom.py, self.robot.length / 2.0, self.robot.width / 2.0,
+                             self.robot.limits[obs.mode], need, cfg)
+        if plan is not None:
+            self._clearing = _Clearing(plan, reason)
+
+    def _clearing_tick(self, obs: Observation, c: _Clearing) -> Command:
+        """Run the clearing move under the emergency stop and the swept check; then stop
+        and ask for a new prediction."""
+        drive = c.plan.drive
+        left = c.plan.duration if c.ends_at is None else c.ends_at - obs.t
+        if left <= _EPS:
+            self._clearing = None
+            self._drop_predictions(c.reason)
+            return self._new_stop(obs, VetoCode.OK, "clearing move done")
+        blocked = self._clearance.emergency(obs, drive) or not self._clearance.swept_clear(
+            obs, drive, left)
+        if blocked or obs.mode not in self.robot.limits or not self.robot.limits[
+                obs.mode].admits(drive):
+            self._clearing = None
+            self._drop_predictions(VetoCode.CLEARANCE)
+            return self._new_stop(obs, VetoCode.CLEARANCE, "clearing move blocked",
+                                  gamma=GateOutcome(clear=False))
+        if c.command is None:
+            c.ends_at = obs.t + c.plan.duration
+            c.command = Command(kind=CommandKind.DRIVE, drive=drive, stamp=obs.t,
+                                ttl=self.robot.command_ttl, command_id=self._ids.next_command())
+            self.counters.clearing_moves += 1
+            self._drop_predictions(c.reason)
+            self._write(obs, _RecordSpec(CommandKind.DRIVE, False, VetoCode.OK,
+                                         command=c.command,
+                                         note=f"clearing move ({c.reason.value})"))
+            return c.command
+        return c.command.refreshed(obs.t)
 
     # ------------------------------------------------------------ stops and records
 

@@ -8,6 +8,7 @@ from wavego.errors import ConfigError
 from wavego.sim.controller import ControllerConfig
 from wavego.sim.mjcf import RobotDynamics
 from wavego.sim.sensors import SensorConfig
+from wavego.sim.yielding import YieldConfig
 
 
 @dataclass(frozen=True)
@@ -23,6 +24,8 @@ class SimConfig:
     dynamics: RobotDynamics = field(default_factory=RobotDynamics)
     deadlock_window_s: float = 15.0  # no 0.3 m of net motion over this window = deadlock
     deadlock_distance: float = 0.3
+    # how movers react to the robot (yield, then turn back): the same for every method
+    movers: YieldConfig = field(default_factory=YieldConfig)
 
     def __post_init__(self) -> None:
         if not self.physics_dt > 0:

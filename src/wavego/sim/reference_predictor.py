@@ -83,7 +83,10 @@ class ReferenceConfig:
     disagreement_mover: float = 0.6
     disagreement_switch: float = 0.1
     static_scale: float = 0.4  # m of clearance beyond the half width at which static_j = 0
-    mover_scale: float = 1.0  # m of gap at which mover_j = 0
+    # m of gap at which mover_j = 0: the cue reads the privileged schedule, so a step 0.6 m
+    # clear of every mover's scheduled position cannot meet one (1.0 kept a robot beside a
+    # pacing mover at K = 0 for 48 s: id-0011, id-0006)
+    mover_scale: float = 0.6
     switch_scale: float = 1.0  # m from a switch point at which switch_j = 0
 
     def speed(self, mode: Mode) -> float:
@@ -363,6 +366,10 @@ class ReferencePredictor:
             pos = np.array([mv.position_at(float(t)) for t in times])  # (H, 2)
             gap = np.hypot(xs - pos[:, 0], ys - pos[:, 1]) - mv.radius - half
             mover = np.maximum(mover, np.clip(1.0 - gap / cfg.mover_scale, 0.0, 1.0))
+        # a step that holds still carries no mover hazard: it does what K = 0 (stop and
+        # re-sense) would do, so refusing it for a mover nearby only keeps the robot
+        # waiting for ever beside a pacing mover (measured: id-0011)
+        mover *= (np.abs(roll.action) > 1e-6).any(axis=1)
         switch = np.array([1.0 if m != mode0 else 0.0 for m in roll.mode])
         sw = self.path.switch_points
         if len(sw):
@@ -388,10 +395,13 @@ class ReferencePredictor:
         for k, m in enumerate(roll.mode):
             latent[k, 5 + m.index] = 1.0
         # goal cue (privileged, this device's stand-in for a learned terminal-event head):
-        # 1 where the pose at step j lies well inside the goal region, step 0 being now
+        # 1 where the pose at step j lies inside the goal region (5 cm short of its edge),
+        # step 0 being now. Not deeper inside: clutter beside a goal can keep the footprint
+        # 0.4 m from it, and a clearing move before the terminal posture may move the robot
+        # a few cm (measured: id-0053, id-0065 stood at 0.43 m, evidence decayed, gate_goal)
         gx, gy = self.episode.goal
         inside = np.hypot(roll.x[:HORIZON] - gx, roll.y[:HORIZON] - gy)
-        goal = (inside < 0.7 * self.episode.goal_radius).astype(np.float64)
+        goal = (inside < self.episode.goal_radius - 0.05).astype(np.float64)
         return Prediction(latent=latent, action=roll.action, posture=roll.posture,
                           mode=tuple(roll.mode), action_entropy=entropy,
                           disagreement=disagreement, extra={"dynamic": mover, "goal": goal},

@@ -30,6 +30,7 @@ from wavego.sim.mjcf import (
     build_mjcf,
 )
 from wavego.sim.scene import Kind, Scene, SceneGrid
+from wavego.sim.schedule import MovingObstacle
 from wavego.sim.sensors import (
     RGBD,
     Reading,
@@ -38,6 +39,7 @@ from wavego.sim.sensors import (
     lidar_channel,
     proprio_channel,
 )
+from wavego.sim.yielding import YieldingMover
 from wavego.types import Proprio
 
 Pose = tuple[float, float, float]
@@ -80,7 +82,9 @@ class World:
                  rng: np.random.Generator, start_mode: Mode = Mode.WHEEL) -> None:
         self.cfg = config
         self.scene = scene
-        self.movers = list(movers)
+        ycfg = config.movers
+        self.movers: list[Mover] = [YieldingMover(mv, ycfg) if ycfg.enabled and isinstance(
+            mv, MovingObstacle) else mv for mv in movers]
         self.rng = rng
         self.model = mujoco.MjModel.from_xml_string(
             build_mjcf(scene, self.movers, config.dynamics, config.physics_dt))
@@ -200,6 +204,7 @@ class World:
             if d.ncon:
                 self._scan_contacts()
             self._capture(self.step_index)
+        self._advance_movers()
         self._place_movers(self.time)
         self._track_motion()
         return applied
@@ -287,6 +292,14 @@ class World:
             elif name.startswith("mover"):
                 kinds[i] = "mover"
         return kinds
+
+    def _advance_movers(self) -> None:
+        """Yielding movers see where the robot stands now (`wavego.sim.yielding`)."""
+        robot = self.cfg.controller.robot
+        pose = self.pose()
+        for mv in self.movers:
+            if isinstance(mv, YieldingMover):
+                mv.advance(self.time, pose, robot.length / 2.0, robot.width / 2.0)
 
     def _place_movers(self, t: float) -> None:
         d = self.data

@@ -1,0 +1,101 @@
+"""Clearing moves: a short straight move away from the nearest returns, made by the executor.
+
+Two situations leave a robot that only ever gets the same proposal standing for ever:
+
+- **a refused event**: the transition gate refuses a posture or mode change because the free
+  ring around the footprint is too narrow (g^clear), e.g. a terminal crouch next to a wall. The
+  predictor proposes the same event from the same place, the gate refuses it again.
+- **boxed in**: the per-tick checks cancel every proposal (clearance, emergency stop) before a
+  single command step completes, several times in a row.
+
+Then the executor itself plans a clearing move: among the straight directions the current mode
+admits (a wheeled mode cannot strafe), the shortest move at a slow speed that widens the
+smallest gap between the footprint and the scan to what is needed (or, when none reaches it,
+the one that widens it most). The move runs under the same per-tick checks as any command
+(emergency stop, swept clearance), is audited as an executor-made drive (``prediction_id`` −1,
+note ``clearing move``), and ends with a new prediction. The gap is measured as the gate
+measures it: along each beam, from the footprint edge.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from wavego.executor.config import BackoffConfig
+from wavego.robot_spec import ModeLimits
+from wavego.types import F64, Drive
+
+_DIRECTIONS = 8  # straight directions tried, evenly spaced, forward first
+
+
+@dataclass(frozen=True)
+class ClearingPlan:
+    """A clearing move: hold ``drive`` for ``duration`` s; ``gap`` is the smallest ring gap
+    expected at its end (m)."""
+
+    drive: Drive
+    duration: float
+    gap: float
+
+
+def ring_gaps(px: F64, py: F64, half_length: float, half_width: float) -> F64:
+    """(P,) distance of each point beyond the footprint edge along its own bearing (negative:
+    inside), as the gate's free-ring factor measures it."""
+    r = np.hypot(px, py)
+    c, s = np.abs(px) / np.maximum(r, 1e-9), np.abs(py) / np.maximum(r, 1e-9)
+    with np.errstate(divide="ignore"):
+        ext = np.minimum(half_length / c, half_width / s)
+    out: F64 = r - ext
+    return out
+
+
+def plan_clearing(px: F64, py: F64, half_length: float, half_width: float,
+                  limits: ModeLimits, need: float, cfg: BackoffConfig) -> ClearingPlan | None:
+    """The clearing move for hit points (``px``, ``py``, body frame), or None when the gap is
+    already ``need`` or no admissible direction widens it by at least ``cfg.min_gain``."""
+    near = np.hypot(px, py) < half_length + need + cfg.max_distance + 0.5
+    px, py = px[near], py[near]
+    if px.size == 0:
+        return None
+    gap0 = float(ring_gaps(px, py, half_length, half_width).min())
+    if gap0 >= need:
+        return None
+    steps = np.arange(1, round(cfg.max_distance / cfg.resolution) + 1) * cfg.resolution
+    best: tuple[float, float, Drive] | None = None  # (distance, gap, drive)
+    for k in range(_DIRECTIONS):
+        ang = 2.0 * math.pi * k / _DIRECTIONS
+        ux, uy = round(math.cos(ang), 12), round(math.sin(ang), 12)
+        drive = limits.clip((cfg.speed * ux, cfg.speed * uy, 0.0))
+        if not limits.admits(drive) or abs(drive[0] - cfg.speed * ux) > 1e-9 or abs(
+                drive[1] - cfg.speed * uy) > 1e-9:
+            continue  # a masked or limited channel: this mode cannot move that way
+        # (S, P) the points as seen after moving d along u
+        gaps = ring_gaps(px[None, :] - steps[:, None] * ux, py[None, :] - steps[:, None] * uy,
+                         half_length, half_width).min(axis=1)
+        reach = np.flatnonzero(gaps >= need)
+        if reach.size:
+            cand = (float(steps[reach[0]]), float(gaps[reach[0]]), drive)
+        else:
+            cand = (float(steps[-1]), float(gaps[-1]), drive)
+        if _better(cand, best, need):
+            best = cand
+    if best is None or best[1] < gap0 + cfg.min_gain:
+        return None
+    distance, gap, drive = best
+    return ClearingPlan(drive, distance / cfg.speed, gap)
+
+
+def _better(cand: tuple[float, float, Drive], best: tuple[float, float, Drive] | None,
+            need: float) -> bool:
+    """Reaching ``need`` beats not reaching it; then the shorter move; then the wider gap."""
+    if best is None:
+        return True
+    ok_c, ok_b = cand[1] >= need, best[1] >= need
+    if ok_c != ok_b:
+        return ok_c
+    if ok_c:
+        return cand[0] < best[0] - 1e-12
+    return cand[1] > best[1] + 1e-12

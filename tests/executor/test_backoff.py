@@ -1,0 +1,76 @@
+"""Clearing moves: the executor moves away from the nearest returns when a gate refuses an
+event for clearance or the robot is boxed in (wavego.executor.backoff)."""
+
+from __future__ import annotations
+
+import numpy as np
+from pointbot import ConstPredictor, Disc, PointBot, ZeroRisk, goal_image
+
+from wavego.executor import FixedK, Runtime, RuntimeConfig, drive_plant
+from wavego.executor.backoff import plan_clearing, ring_gaps
+from wavego.executor.config import BackoffConfig
+from wavego.reasoner import initial_task_state
+from wavego.robot_spec import DEFAULT_ROBOT, Mode
+from wavego.types import CommandKind, VetoCode
+
+HL, HW = DEFAULT_ROBOT.length / 2, DEFAULT_ROBOT.width / 2
+CFG = BackoffConfig()
+
+
+def _wall(x0: float, y0: float, x1: float, y1: float, n: int = 40) -> tuple[np.ndarray, ...]:
+    t = np.linspace(0.0, 1.0, n)
+    return x0 + t * (x1 - x0), y0 + t * (y1 - y0)
+
+
+def test_ring_gap_is_distance_beyond_the_footprint_edge_along_the_bearing() -> None:
+    gaps = ring_gaps(np.array([0.40, 0.0, -0.36]), np.array([0.0, 0.20, 0.0]), HL, HW)
+    assert np.allclose(gaps, [0.05, 0.045, 0.01])
+
+
+def test_a_wall_just_ahead_is_cleared_by_backing_off_the_shortest_way() -> None:
+    px, py = _wall(0.37, -1.0, 0.37, 1.0)  # 2 cm beyond the front edge
+    plan = plan_clearing(px, py, HL, HW, DEFAULT_ROBOT.limits[Mode.WHEEL], 0.07, CFG)
+    assert plan is not None
+    assert plan.drive[0] < 0 and plan.drive[1] == 0.0 and plan.drive[2] == 0.0
+    moved = abs(plan.drive[0]) * plan.duration
+    assert 0.05 - 1e-9 <= moved <= 0.06 + 1e-9 and plan.gap >= 0.07
+
+
+def test_a_wheeled_robot_cannot_strafe_off_a_side_wall_but_a_walking_one_can() -> None:
+    px, py = _wall(-1.0, 0.17, 1.0, 0.17)  # 1.5 cm beside the left flank
+    assert plan_clearing(px, py, HL, HW, DEFAULT_ROBOT.limits[Mode.WHEEL], 0.07, CFG) is None
+    plan = plan_clearing(px, py, HL, HW, DEFAULT_ROBOT.limits[Mode.WALK], 0.07, CFG)
+    assert plan is not None and plan.drive[1] < 0 and plan.drive[0] == 0.0
+
+
+def test_nothing_to_clear_when_the_ring_is_already_free() -> None:
+    px, py = _wall(1.0, -1.0, 1.0, 1.0)
+    assert plan_clearing(px, py, HL, HW, DEFAULT_ROBOT.limits[Mode.WALK], 0.07, CFG) is None
+
+
+def test_a_gate_refused_for_clearance_gets_a_clearing_move_then_the_event_passes() -> None:
+    # a posture change proposed 2 cm from an obstacle ahead: g^clear refuses it; the executor
+    # backs off a few cm (audited as its own drive), replans, and the event is dispatched
+    bot = PointBot(obstacles=[Disc(0.5 + HL + 0.02, 0.0, 0.5)])
+    pred = ConstPredictor((0.0, 0.0, 0.0), event_at=0, event_height=0.31)
+    rt = Runtime(predictor=pred, risk=ZeroRisk(), selector=FixedK(16), goal_image=goal_image(),
+                 task_state=initial_task_state(None), config=RuntimeConfig())
+    drive_plant(rt, bot, 120)
+    recs = rt.audit.records  # type: ignore[attr-defined]
+    refused = [r for r in recs if r.rejected and r.veto is VetoCode.GATE_CLEAR]
+    moves = [r for r in recs if r.note.startswith("clearing move (")]
+    assert refused and moves and rt.counters.clearing_moves >= 1
+    assert moves[0].seq > refused[0].seq and moves[0].prediction_id == -1
+    assert moves[0].a_exec[0] < 0 and moves[0].kind is CommandKind.DRIVE
+    assert rt.counters.postures_dispatched >= 1 and abs(bot.height - 0.31) < 1e-9
+    assert bot.x < -0.03  # it really moved away
+
+
+def test_clearing_moves_can_be_switched_off() -> None:
+    bot = PointBot(obstacles=[Disc(0.5 + HL + 0.02, 0.0, 0.5)])
+    pred = ConstPredictor((0.0, 0.0, 0.0), event_at=0, event_height=0.31)
+    cfg = RuntimeConfig(backoff=BackoffConfig(enabled=False))
+    rt = Runtime(predictor=pred, risk=ZeroRisk(), selector=FixedK(16), goal_image=goal_image(),
+                 task_state=initial_task_state(None), config=cfg)
+    drive_plant(rt, bot, 120)
+    assert rt.counters.clearing_moves == 0 and rt.counters.postures_dispatched == 0

@@ -1,0 +1,70 @@
+"""Movers that see the robot: yield (hold), then turn back after their patience."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from wavego.errors import ConfigError
+from wavego.sim.schedule import MovingObstacle
+from wavego.sim.yielding import YieldConfig, YieldingMover
+
+HL, HW = 0.35, 0.155
+
+
+def _mover() -> MovingObstacle:  # walks +x from (0, 0) to (10, 0) at 1 m/s, then back
+    return MovingObstacle(radius=0.2, height=1.0, rgba=(1.0, 0.0, 0.0, 1.0),
+                          waypoints=((0.0, 0.0), (10.0, 0.0)), speed=1.0)
+
+
+def _run(mv: YieldingMover, robot: tuple[float, float, float], seconds: float,
+         t0: float = 0.0) -> float:
+    t = t0
+    for _ in range(round(seconds / 0.02)):
+        t = round(t + 0.02, 9)
+        mv.advance(t, robot, HL, HW)
+    return t
+
+
+def test_without_the_robot_in_its_way_it_keeps_its_schedule() -> None:
+    base = _mover()
+    mv = YieldingMover(base, YieldConfig(enabled=True))
+    t = _run(mv, (0.0, 5.0, 0.0), 3.0)  # robot 5 m to the side
+    assert mv.position_at(t) == pytest.approx(base.position_at(t))
+    assert mv.position_at(1.5) == pytest.approx(base.position_at(1.5))  # the past
+    assert mv.position_at(t + 1.0) == pytest.approx(base.position_at(t + 1.0))  # the future
+    assert mv.yields == 0 and mv.turns == 0
+
+
+def test_it_stops_short_of_a_robot_standing_in_its_way_then_turns_back() -> None:
+    cfg = YieldConfig(enabled=True, gap=0.3, patience=2.0)
+    mv = YieldingMover(_mover(), cfg)
+    robot = (3.0, 0.0, math.pi / 2)  # across its path 3 m ahead, broadside (half width 0.155)
+    t = _run(mv, robot, 2.5)
+    x, _ = mv.position_at(t)
+    gap = (robot[0] - HW) - (x + 0.2)
+    # it stopped where its next lookahead s of walking would come within its gap: never touched
+    assert cfg.gap - 0.03 < gap <= cfg.gap + 1.0 * cfg.lookahead + 0.03
+    t = _run(mv, robot, 2.2, t)  # waited its patience: it walks back
+    assert mv.turns == 1 and mv.position_at(t)[0] < x - 0.1
+    closest = min(mv.position_at(t - k * 0.02)[0] for k in range(200))
+    assert closest <= x + 1e-9
+
+
+def test_a_robot_behind_it_or_beside_its_path_is_not_in_its_way() -> None:
+    base = _mover()
+    mv = YieldingMover(base, YieldConfig(enabled=True))
+    _run(mv, (1.0, 0.0, 0.0), 0.4)  # mover starts at x=0 walking +x, robot just ahead...
+    assert mv.yields > 0
+    for robot in ((-1.0, 0.0, 0.0), (3.0, 0.8, 0.0)):  # ... behind it, or 0.8 m to the side
+        mv2 = YieldingMover(base, YieldConfig(enabled=True))
+        t = _run(mv2, robot, 4.0)
+        assert mv2.yields == 0 and mv2.position_at(t) == pytest.approx(base.position_at(t))
+
+
+def test_yield_config_is_validated() -> None:
+    with pytest.raises(ConfigError, match="gap"):
+        YieldConfig(gap=0.0)
+    with pytest.raises(ConfigError, match="lookahead"):
+        YieldConfig(lookahead=-1.0)

@@ -7,13 +7,15 @@ from dataclasses import dataclass, field
 from wavego.errors import ConfigError
 from wavego.sim.controller import ControllerConfig
 from wavego.sim.mjcf import RobotDynamics
+from wavego.sim.odometry import OdometryConfig
 from wavego.sim.sensors import SensorConfig
 
 
 @dataclass(frozen=True)
 class SimConfig:
     """Defaults follow ../shared/DESIGN.md: physics 200 Hz, controller 50 Hz, commands 10 Hz.
-    Sensor geometry, rates, latencies and noise live in ``sensors``."""
+    Sensor geometry, rates, latencies and noise live in ``sensors``; the drift of the
+    dead-reckoning estimate in ``odometry``."""
 
     physics_dt: float = 0.005
     tick_s: float = 0.02
@@ -23,6 +25,7 @@ class SimConfig:
     dynamics: RobotDynamics = field(default_factory=RobotDynamics)
     deadlock_window_s: float = 15.0  # no 0.3 m of net motion over this window = deadlock
     deadlock_distance: float = 0.3
+    odometry: OdometryConfig = field(default_factory=OdometryConfig)
 
     def __post_init__(self) -> None:
         if not self.physics_dt > 0:

@@ -34,6 +34,7 @@ from wavego.types import Proprio
 
 MODE_EVENTS: tuple[Mode | None, ...] = (None, *MODES)
 PROPRIO_FIELDS = ("vx", "vy", "wz", "body_height", "roll", "pitch")
+ODOMETRY_STREAM = 0x0D0  # key of the odometry generator, derived from the world's seed
 
 
 def _drive_box(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -99,8 +100,12 @@ class ImageNavEnv(gym.Env[dict[str, Any], dict[str, Any]]):
         ep = self._pick_episode(opts)
         self.episode = ep
         scene = generate_scene(FAMILIES[ep.family], ep.scene_seed)
-        world_rng = np.random.default_rng(int(self.np_random.integers(2**63)))
-        self.world = World(scene, ep.start, ep.obstacles, self.cfg, world_rng, ep.start_mode)
+        world_seed = int(self.np_random.integers(2**63))
+        world_rng = np.random.default_rng(world_seed)
+        # odometry draws from its own stream, so every other stream is what it was before
+        odometry_rng = np.random.default_rng([world_seed, ODOMETRY_STREAM])
+        self.world = World(scene, ep.start, ep.obstacles, self.cfg, world_rng, ep.start_mode,
+                           odometry_rng=odometry_rng)
         self._goal_rgb = self.world.render_view(ep.goal_image_pose)[0]
         # sensor warm-up, in whole command steps: every channel has delivered once
         while True:

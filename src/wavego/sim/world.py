@@ -29,6 +29,7 @@ from wavego.sim.mjcf import (
     MoverLike,
     build_mjcf,
 )
+from wavego.sim.odometry import Odometry
 from wavego.sim.scene import Kind, Scene, SceneGrid
 from wavego.sim.sensors import (
     RGBD,
@@ -43,6 +44,7 @@ from wavego.types import Proprio
 Pose = tuple[float, float, float]
 SEPARATION_S = 0.1  # out of contact this long = separated
 ORACLE_RES = 0.02  # raster of the evaluator's true-obstacle query (exact to 1 cm)
+_ODOMETRY_DEFAULT_SEED = 0x0D0  # odometry generator of a world built without one
 
 
 class Mover(MoverLike, Protocol):
@@ -77,7 +79,11 @@ class World:
     """Physics + controller + sensors + ground truth for one episode."""
 
     def __init__(self, scene: Scene, start: Pose, movers: Sequence[Mover], config: SimConfig,
-                 rng: np.random.Generator, start_mode: Mode = Mode.WHEEL) -> None:
+                 rng: np.random.Generator, start_mode: Mode = Mode.WHEEL, *,
+                 odometry_rng: np.random.Generator | None = None) -> None:
+        """``odometry_rng`` drives the odometry's drift draws and noise only, apart from
+        ``rng``, so adding odometry changed no other random stream; without one the world
+        uses a fixed generator (repeatable, the same drift for every such world)."""
         self.cfg = config
         self.scene = scene
         self.movers = list(movers)
@@ -126,6 +132,9 @@ class World:
         self._apply_mode_collisions()
         self._place_movers(0.0)
         mujoco.mj_forward(m, d)
+        self.odom = Odometry(start, config.odometry,
+                             odometry_rng if odometry_rng is not None
+                             else np.random.default_rng(_ODOMETRY_DEFAULT_SEED))
         self._last_xy = (start[0], start[1])
         self._progress_anchor = (0.0, start[0], start[1])
         self._capture(0)
@@ -163,6 +172,11 @@ class World:
                        roll=float(q[self._q["tilt_roll"]]), pitch=float(q[self._q["tilt_pitch"]]),
                        mode=self.controller.mode, transition_active=tr is not None,
                        transition_target=tr.dst if tr is not None else None, stamp=self.time)
+
+    def odometry(self) -> Pose:
+        """The drifting dead-reckoning pose (x, y, yaw) in the odometry frame, whose origin
+        is the start pose; updated every controller tick (what an agent may read)."""
+        return self.odom.pose()
 
     def snapshot(self) -> Snapshot:
         """Latest delivered readings now (what an agent may see)."""
@@ -202,6 +216,7 @@ class World:
             self._capture(self.step_index)
         self._place_movers(self.time)
         self._track_motion()
+        self.odom.update(self.pose(), self.cfg.tick_s)
         return applied
 
     def _capture(self, k: int) -> None:

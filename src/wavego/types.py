@@ -239,11 +239,43 @@ class Observation:
 
 
 @dataclass(frozen=True)
+class NodeRef:
+    """The next node of the route memory (``wavego.route``) as c_t carries it beside the next
+    subgoal u: its index on the route, its pose relative to the robot in the robot's body
+    frame (dx forward, dy left, in metres; dyaw in radians, wrapped), the mode the route
+    requires from that node on, and whether it is the route's last node (the goal)."""
+
+    index: int
+    dx: float
+    dy: float
+    dyaw: float
+    mode: Mode
+    last: bool
+
+    def __post_init__(self) -> None:
+        if isinstance(self.index, bool) or not isinstance(self.index, int | np.integer) or (
+                self.index < 0):
+            raise InvalidValue("next_node.index", self.index, "must be an integer >= 0")
+        object.__setattr__(self, "index", int(self.index))
+        for name in ("dx", "dy", "dyaw"):
+            object.__setattr__(self, name, _number(f"next_node.{name}", getattr(self, name)))
+        object.__setattr__(self, "mode", _mode("next_node.mode", self.mode))
+        if not isinstance(self.last, bool):
+            raise InvalidValue("next_node.last", self.last, "must be a bool")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"index": self.index, "dx": self.dx, "dy": self.dy, "dyaw": self.dyaw,
+                "mode": self.mode.value, "last": self.last}
+
+
+@dataclass(frozen=True)
 class TaskState:
     """c_t = (p, s, u, κ, b) of eq:semantic-state.
 
     ``dependencies`` is the ordered chain of subgoals of this task (b); the next subgoal u
     must belong to it when it is not empty, and everything before u in b counts as done.
+    ``next_node`` is the route-memory setting's next node (None in the image-goal setting):
+    the subgoal field then names the place to reach next, not only the kind of subgoal.
     """
 
     progress: float
@@ -251,6 +283,7 @@ class TaskState:
     subgoal: Subgoal
     confidence: float
     dependencies: tuple[Subgoal, ...] = ()
+    next_node: NodeRef | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "progress", _unit("progress", self.progress))
@@ -269,22 +302,39 @@ class TaskState:
             raise InvalidValue("dependencies", self.dependencies, "must not repeat a subgoal")
         if self.dependencies and self.subgoal not in self.dependencies:
             raise InvalidValue("subgoal", self.subgoal, f"not in dependencies {self.dependencies}")
+        if self.next_node is not None and not isinstance(self.next_node, NodeRef):
+            raise InvalidValue("next_node", self.next_node, "must be a NodeRef or None")
 
     def same_task(self, other: TaskState) -> bool:
-        """True when u and b agree: progress and evidence drift without changing the task."""
-        return self.subgoal == other.subgoal and self.dependencies == other.dependencies
+        """True when u and b agree, and the next node asks for the same mode and is the goal
+        or not alike: progress, evidence and the robot's motion relative to the node drift
+        without changing the task, and so does moving on to the next node of the same stretch
+        (the executor cancels pending commands on a task change: a task that changed with
+        every node, every 0.5 m, would stop the robot there each time)."""
+        return (self.subgoal == other.subgoal and self.dependencies == other.dependencies
+                and _node_task(self.next_node) == _node_task(other.next_node))
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out: dict[str, Any] = {
             "progress": self.progress,
             "evidence": self.evidence,
             "subgoal": self.subgoal.value,
             "confidence": self.confidence,
             "dependencies": [d.value for d in self.dependencies],
         }
+        if self.next_node is not None:  # absent otherwise: image-goal records stay as they were
+            out["next_node"] = self.next_node.to_dict()
+        return out
+
+
+def _node_task(node: NodeRef | None) -> tuple[Mode, bool] | None:
+    """What of the next node defines the task: the mode it requires and whether it is the goal."""
+    return None if node is None else (node.mode, node.last)
 
 
 _TASK_KEYS = ("progress", "evidence", "subgoal", "confidence", "dependencies")
+_OPTIONAL_TASK_KEYS = ("next_node",)
+_NODE_KEYS = ("index", "dx", "dy", "dyaw", "mode", "last")
 
 
 def _subgoal(name: str, value: Any) -> Subgoal:
@@ -295,17 +345,37 @@ def _subgoal(name: str, value: Any) -> Subgoal:
         raise MalformedTaskState(name, value, f"must be one of {vocab}") from None
 
 
+def _node(raw: Any) -> NodeRef | None:
+    """The ``next_node`` of an untrusted mapping: null → None; a mapping with exactly the
+    node's six fields → NodeRef; anything else raises `MalformedTaskState` naming the field."""
+    if raw is None:
+        return None
+    if not isinstance(raw, Mapping):
+        raise MalformedTaskState("next_node", raw, "must be an object or null")
+    extra = sorted(str(k) for k in raw if k not in _NODE_KEYS)
+    if extra:
+        raise MalformedTaskState(f"next_node.{extra[0]}", raw[extra[0]], "unknown field")
+    missing = [k for k in _NODE_KEYS if k not in raw]
+    if missing:
+        raise MalformedTaskState(f"next_node.{missing[0]}", None, "missing field")
+    if isinstance(raw["index"], float):  # JSON 3.0 is not an index
+        raise MalformedTaskState("next_node.index", raw["index"], "must be an integer >= 0")
+    return NodeRef(index=raw["index"], dx=raw["dx"], dy=raw["dy"], dyaw=raw["dyaw"],
+                   mode=raw["mode"], last=raw["last"])
+
+
 def parse_task_state(raw: Any) -> TaskState | MalformedTaskState:
     """Parse an untrusted mapping (a reasoner's output) into a TaskState, or say why not.
 
     Returns the error instead of raising so the runtime can keep the last valid state and
-    record the refusal without a try/except around every reasoner call.
+    record the refusal without a try/except around every reasoner call. ``next_node`` may be
+    absent (an image-goal answer, a record written before route memory) or null: None.
     """
     if isinstance(raw, TaskState):
         return raw
     if not isinstance(raw, Mapping):
         return MalformedTaskState("task_state", type(raw).__name__, "must be a mapping")
-    extra = sorted(str(k) for k in raw if k not in _TASK_KEYS)
+    extra = sorted(str(k) for k in raw if k not in _TASK_KEYS + _OPTIONAL_TASK_KEYS)
     if extra:
         return MalformedTaskState(extra[0], raw[extra[0]], "unknown field")
     missing = [k for k in _TASK_KEYS if k not in raw]
@@ -322,6 +392,7 @@ def parse_task_state(raw: Any) -> TaskState | MalformedTaskState:
             subgoal=_subgoal("subgoal", raw["subgoal"]),
             confidence=raw["confidence"],
             dependencies=deps,
+            next_node=_node(raw.get("next_node")),
         )
     except MalformedTaskState as err:
         return err

@@ -77,3 +77,13 @@ class MalformedTaskState(InvalidValue):
 
 class AuditFileError(FileLineError):
     """An audit log line is malformed: the message names the file, the line and the field."""
+
+
+class RouteRecordingFailed(WaveGoError, RuntimeError):
+    """The prior traversal of an episode (route memory) could not be recorded: the expert did
+    not reach the goal in any attempt. Names the episode."""
+
+    def __init__(self, episode_id: str, reason: str) -> None:
+        self.episode_id = episode_id
+        self.reason = reason
+        super().__init__(f"episode {episode_id}: no route recorded: {reason}")

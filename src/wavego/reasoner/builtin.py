@@ -11,18 +11,36 @@ explore → approach → stop → (lower_posture, when the episode requires a te
 Evidence s accumulates while the view matches the goal and decays otherwise; confidence κ
 combines the current similarity with the accumulated evidence. It never jumps backwards
 except approach → explore when the evidence has decayed away (the goal was lost).
+
+Route setting (``route=``, a `wavego.route.tracker.LiveRoute` or anything with its
+``locate``): the reasoner localises on the route memory at every update (the context has no
+odometry, so it reads it through the route source) and c_t carries the next node
+(`TaskState.next_node`); p is route progress; goal evidence counts only once the next node is
+the route's last (the goal), so a look-alike room on the way cannot stop the robot. Then:
+explore (following the route) → approach as soon as the next node is the last → stop on the
+goal evidence as above (the terminal-event head's cue, when the predictor has one) → as
+above. There is no approach → explore: the route, not the view, says where the goal is.
+Without a route the behaviour is exactly the image-goal one.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 from wavego.errors import ConfigError
 from wavego.executor.protocols import ReasonerContext
 from wavego.reasoner.similarity import image_similarity
 from wavego.robot_spec import Mode
-from wavego.types import Subgoal, TaskState
+from wavego.route.tracker import RouteFix
+from wavego.types import U8, NodeRef, Subgoal, TaskState
+
+
+class RouteSource(Protocol):
+    """Where the robot is on its route memory now (`wavego.route.tracker.LiveRoute`)."""
+
+    def locate(self, rgb: U8 | None = None) -> RouteFix: ...
 
 
 def task_chain(terminal_mode: Mode | None) -> tuple[Subgoal, ...]:
@@ -32,9 +50,11 @@ def task_chain(terminal_mode: Mode | None) -> tuple[Subgoal, ...]:
     return (Subgoal.EXPLORE, Subgoal.APPROACH, Subgoal.STOP, Subgoal.LOWER_POSTURE, Subgoal.DONE)
 
 
-def initial_task_state(terminal_mode: Mode | None) -> TaskState:
-    """c_0: nothing seen yet, exploring."""
-    return TaskState(0.0, 0.0, Subgoal.EXPLORE, 0.0, task_chain(terminal_mode))
+def initial_task_state(terminal_mode: Mode | None, next_node: NodeRef | None = None
+                       ) -> TaskState:
+    """c_0: nothing seen yet, exploring; in the route setting pass the route's first next
+    node (`LiveRoute.start_node`), so the first answer is not a task change."""
+    return TaskState(0.0, 0.0, Subgoal.EXPLORE, 0.0, task_chain(terminal_mode), next_node)
 
 
 @dataclass(frozen=True)
@@ -64,10 +84,14 @@ class BuiltinReasonerConfig:
 class BuiltinReasoner:
     """Implements the `Reasoner` protocol from goal-image similarity and proprioception."""
 
-    def __init__(self, config: BuiltinReasonerConfig | None = None) -> None:
+    def __init__(self, config: BuiltinReasonerConfig | None = None, *,
+                 route: RouteSource | None = None) -> None:
         self.config = config or BuiltinReasonerConfig()
+        self.route = route
 
     def update(self, context: ReasonerContext) -> TaskState:
+        if self.route is not None:
+            return self._update_on_route(context, self.route.locate(context.observation.rgb))
         cfg = self.config
         obs, prev = context.observation, context.previous
         chain = task_chain(context.terminal_mode)
@@ -88,6 +112,35 @@ class BuiltinReasoner:
         if subgoal in (Subgoal.LOWER_POSTURE, Subgoal.DONE):
             confidence = max(confidence, prev.confidence)
         return TaskState(progress, evidence, subgoal, min(max(confidence, 0.0), 1.0), chain)
+
+    def _update_on_route(self, context: ReasonerContext, fix: RouteFix) -> TaskState:
+        cfg = self.config
+        prev = context.previous
+        chain = task_chain(context.terminal_mode)
+        subgoal = prev.subgoal if prev.dependencies == chain else Subgoal.EXPLORE
+        sim = self._goal_evidence(context) if fix.last else 0.0
+        if sim >= cfg.approach_similarity:
+            evidence = prev.evidence + sim
+        else:
+            evidence = prev.evidence * cfg.evidence_decay
+        if subgoal is Subgoal.EXPLORE and fix.last:
+            subgoal = Subgoal.APPROACH
+        elif subgoal is not Subgoal.EXPLORE:
+            subgoal = self._advance(subgoal, sim, evidence, context)
+            if subgoal is Subgoal.EXPLORE:  # the evidence decayed: the route still says here
+                subgoal = Subgoal.APPROACH
+        confidence = sim * (1.0 - math.exp(-evidence))
+        if subgoal in (Subgoal.LOWER_POSTURE, Subgoal.DONE):
+            confidence = max(confidence, prev.confidence)
+        progress = 1.0 if subgoal is Subgoal.DONE else fix.progress
+        return TaskState(progress, evidence, subgoal, min(max(confidence, 0.0), 1.0), chain,
+                         fix.node_ref())
+
+    @staticmethod
+    def _goal_evidence(context: ReasonerContext) -> float:
+        cue = context.goal_cue
+        return (min(max(cue, 0.0), 1.0) if cue is not None and math.isfinite(cue)
+                else image_similarity(context.observation.rgb, context.goal_image))
 
     def _advance(self, u: Subgoal, sim: float, evidence: float, ctx: ReasonerContext) -> Subgoal:
         cfg = self.config

@@ -526,3 +526,58 @@ def test_png_decodes_with_pillow() -> None:
     img = rng.integers(0, 256, (7, 11, 3), dtype=np.uint8)
     decoded = np.asarray(image.open(io.BytesIO(encode_png(img))).convert("RGB"))
     assert np.array_equal(decoded, img)
+
+
+# ---------------------------------------------------------------- route setting
+
+
+class _Route:
+    """A scripted route source (the route setting)."""
+
+    def __init__(self) -> None:
+        from wavego.robot_spec import Mode
+        from wavego.route.tracker import RouteFix
+        self.fix = RouteFix(index=4, dx=0.4321, dy=-0.0567, dyaw=0.1234, mode=Mode.WALK,
+                            last=False, progress=0.3756, distance=0.436)
+
+    def locate(self, rgb: Any = None) -> Any:
+        return self.fix
+
+
+def test_route_request_carries_the_node_and_the_tracker_node_is_adopted(serve: Any) -> None:
+    route = _Route()
+    node = route.fix.node_ref()
+    echo = {**node.to_dict(), "dx": 0.432, "dy": -0.057, "dyaw": 0.123}  # rounded copy
+    srv = serve(lambda i: completion(state_json(EXPLORE, progress=0.38, next_node=echo)))
+    state = VLMReasoner(config(srv.base_url), route=route).update(context())
+    assert state.next_node == node  # the tracker's exact values, not the rounded echo
+    assert state.progress == 0.38 and state.subgoal is Subgoal.EXPLORE
+    req = srv.requests[0]
+    schema = req["response_format"]["json_schema"]["schema"]
+    assert "next_node" in schema["required"] and "next_node" in schema["properties"]
+    facts = json.loads(req["messages"][1]["content"][0]["text"].removeprefix("Facts: "))
+    assert facts["route"]["next_node"] == {**echo, "dyaw": 0.123}
+    assert facts["route"]["progress"] == 0.376
+    system = req["messages"][0]["content"]
+    assert '"next_node": the route\'s next node' in system and "Route memory" in system
+
+
+@pytest.mark.parametrize("answer", [None, "other"])
+def test_route_answer_naming_another_node_is_refused(serve: Any, answer: Any) -> None:
+    route = _Route()
+    node = None if answer is None else {**route.fix.node_ref().to_dict(), "index": 5}
+    srv = serve(lambda i: completion(state_json(EXPLORE, next_node=node)))
+    with pytest.raises(VLMFailure) as info:
+        VLMReasoner(config(srv.base_url), route=route).update(context())
+    assert info.value.kind is FailureKind.DEPENDENCY and info.value.field == "next_node.index"
+
+
+def test_image_goal_request_has_no_route_and_todays_schema(serve: Any) -> None:
+    srv = serve(lambda i: VALID)
+    VLMReasoner(config(srv.base_url)).update(context())
+    req = srv.requests[0]
+    schema = req["response_format"]["json_schema"]["schema"]
+    assert "next_node" not in schema["properties"] and "next_node" not in schema["required"]
+    facts = json.loads(req["messages"][1]["content"][0]["text"].removeprefix("Facts: "))
+    assert "route" not in facts
+    assert "Route memory" not in req["messages"][0]["content"]

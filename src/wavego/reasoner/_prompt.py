@@ -4,7 +4,9 @@ The request carries what eq:semantic-state conditions on: the goal image, select
 observations (the current RGB frame and, optionally, a few earlier ones), optional language,
 the previous task state and the robot's capabilities (modes, their nominal body heights, the
 transition graph, the episode's terminal-mode requirement). The model is asked for c_t only,
-never for velocities.
+never for velocities. In the route setting the facts also carry the route tracker's answer
+(next node, route progress) and the model must copy the next node into c_t; without a route
+the request is the image-goal one, byte for byte.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from wavego.executor.protocols import ReasonerContext
 from wavego.reasoner._png import fit_image, png_data_url
 from wavego.reasoner._schema import task_state_schema
 from wavego.robot_spec import MODES, RobotSpec
+from wavego.route.tracker import RouteFix
 from wavego.types import U8, Subgoal
 
 SYSTEM_PROMPT = """You are the semantic task reasoner of a wheel-legged robot that navigates \
@@ -36,10 +39,36 @@ mode and the robot has stopped; "done" once every earlier subgoal is satisfied.
 JSON Schema of the answer: {schema}"""
 
 
-def system_prompt() -> str:
+ROUTE_RULES = """
+Route memory: the robot follows a route recorded on an earlier traversal; "route" in the \
+facts gives its next node (index, pose relative to the robot: dx forward and dy left in \
+metres, dyaw in radians; the mode the route needs from that node on; whether it is the \
+goal) and the route progress. Copy "route.next_node" unchanged into the field \
+"next_node" and use "route.progress" as "progress". The goal can only be reached at the \
+last node: keep "explore" while "route.next_node.last" is false, "approach" once it is \
+true, and "stop" only when the current view matches the goal image at the last node."""
+
+
+def system_prompt(route: bool = False) -> str:
     vocab = ", ".join(f'"{s.value}"' for s in Subgoal)
-    schema = json.dumps(task_state_schema(), separators=(",", ":"))
-    return SYSTEM_PROMPT.format(vocab=vocab, schema=schema)
+    schema = json.dumps(task_state_schema(route), separators=(",", ":"))
+    text = SYSTEM_PROMPT.format(vocab=vocab, schema=schema)
+    if route:
+        text = text.replace('- "dependencies": the task chain, copied unchanged from '
+                            '"task_chain".',
+                            '- "dependencies": the task chain, copied unchanged from '
+                            '"task_chain";\n- "next_node": the route\'s next node, copied '
+                            'unchanged from "route.next_node".') + ROUTE_RULES
+    return text
+
+
+def route_facts(fix: RouteFix) -> dict[str, Any]:
+    """The route tracker's answer as the model reads it (numbers to the millimetre)."""
+    node = fix.node_ref().to_dict()
+    for key in ("dx", "dy", "dyaw"):
+        node[key] = round(node[key], 3)
+    return {"next_node": node, "progress": round(fix.progress, 3),
+            "distance_to_next_node_m": round(fix.distance, 3)}
 
 
 def capabilities(robot: RobotSpec, ctx: ReasonerContext) -> dict[str, Any]:
@@ -53,11 +82,12 @@ def capabilities(robot: RobotSpec, ctx: ReasonerContext) -> dict[str, Any]:
     }
 
 
-def facts(robot: RobotSpec, ctx: ReasonerContext, chain: Sequence[Subgoal]) -> dict[str, Any]:
+def facts(robot: RobotSpec, ctx: ReasonerContext, chain: Sequence[Subgoal],
+          route: RouteFix | None = None) -> dict[str, Any]:
     """Everything besides the images, as one JSON-ready mapping."""
     obs = ctx.observation
     p = obs.proprio
-    return {
+    out = {
         "time_s": round(obs.t, 3),
         "language": ctx.language,
         "previous_task_state": ctx.previous.to_dict(),
@@ -71,6 +101,9 @@ def facts(robot: RobotSpec, ctx: ReasonerContext, chain: Sequence[Subgoal]) -> d
             "nearest_obstacle_m": round(float(obs.lidar.min()), 3),
         },
     }
+    if route is not None:
+        out["route"] = route_facts(route)
+    return out
 
 
 def _image(img: U8, min_side: int, max_side: int) -> dict[str, Any]:
@@ -79,10 +112,11 @@ def _image(img: U8, min_side: int, max_side: int) -> dict[str, Any]:
 
 
 def messages(robot: RobotSpec, ctx: ReasonerContext, chain: Sequence[Subgoal],
-             earlier: Sequence[U8], *, min_side: int, max_side: int) -> list[dict[str, Any]]:
-    """The ``messages`` of one chat-completion request."""
+             earlier: Sequence[U8], *, min_side: int, max_side: int,
+             route: RouteFix | None = None) -> list[dict[str, Any]]:
+    """The ``messages`` of one chat-completion request (``route``: the route setting)."""
     content: list[dict[str, Any]] = [
-        {"type": "text", "text": "Facts: " + json.dumps(facts(robot, ctx, chain))},
+        {"type": "text", "text": "Facts: " + json.dumps(facts(robot, ctx, chain, route))},
         {"type": "text", "text": "Goal image:"},
         _image(ctx.goal_image, min_side, max_side),
     ]
@@ -92,5 +126,5 @@ def messages(robot: RobotSpec, ctx: ReasonerContext, chain: Sequence[Subgoal],
     content.append({"type": "text", "text": "Current view:"})
     content.append(_image(ctx.observation.rgb, min_side, max_side))
     content.append({"type": "text", "text": "Answer with the JSON task state only."})
-    return [{"role": "system", "content": system_prompt()},
+    return [{"role": "system", "content": system_prompt(route is not None)},
             {"role": "user", "content": content}]

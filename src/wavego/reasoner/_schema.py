@@ -14,23 +14,56 @@ the field and quotes the value:
    - u never goes back to a subgoal that b already counts as completed, with one exception the
      built-in reasoner shares: approach → explore, the goal was lost from view (configurable);
    - u advances at most ``max_advance`` places along b per update (default 1), so a single
-     answer cannot declare a dependency done that was never the current subgoal.
+     answer cannot declare a dependency done that was never the current subgoal;
+4. in the route setting (`task_state_schema(route=True)`), the answer's ``next_node`` must
+   name the node the route tracker gave (`adopt_next_node`); the tracker's exact values then
+   replace the copy (a model echoes numbers rounded, and odometry is not its to estimate).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
 from wavego.errors import MalformedTaskState
 from wavego.reasoner._http import strict_json
-from wavego.types import Subgoal, TaskState, parse_task_state
+from wavego.robot_spec import MODES
+from wavego.types import NodeRef, Subgoal, TaskState, parse_task_state
 
 FIELDS = ("progress", "evidence", "subgoal", "confidence", "dependencies")
+NODE_FIELDS = ("index", "dx", "dy", "dyaw", "mode", "last")
 
 
-def task_state_schema() -> dict[str, Any]:
-    """The JSON Schema of c_t = (p, s, u, κ, b) sent as the constrained-output format."""
+def next_node_schema() -> dict[str, Any]:
+    """The JSON Schema of c_t's next node (`wavego.types.NodeRef`)."""
+    return {
+        "type": "object",
+        "properties": {
+            "index": {"type": "integer", "minimum": 0},
+            "dx": {"type": "number"},
+            "dy": {"type": "number"},
+            "dyaw": {"type": "number"},
+            "mode": {"type": "string", "enum": [m.value for m in MODES]},
+            "last": {"type": "boolean"},
+        },
+        "required": list(NODE_FIELDS),
+        "additionalProperties": False,
+    }
+
+
+def task_state_schema(route: bool = False) -> dict[str, Any]:
+    """The JSON Schema of c_t = (p, s, u, κ, b) sent as the constrained-output format; with
+    ``route`` also the next node, required and nullable (strict structured-output modes
+    require every property; without ``route`` the schema is the image-goal one unchanged)."""
+    schema = _base_schema()
+    if route:
+        schema["properties"]["next_node"] = {"anyOf": [next_node_schema(), {"type": "null"}]}
+        schema["required"] = [*FIELDS, "next_node"]
+    return schema
+
+
+def _base_schema() -> dict[str, Any]:
     vocab = [s.value for s in Subgoal]
     return {
         "type": "object",
@@ -47,11 +80,11 @@ def task_state_schema() -> dict[str, Any]:
     }
 
 
-def response_format(kind: str) -> dict[str, Any] | None:
+def response_format(kind: str, route: bool = False) -> dict[str, Any] | None:
     """The ``response_format`` request field for ``kind`` (json_schema, json_object, none)."""
     if kind == "json_schema":
         return {"type": "json_schema",
-                "json_schema": {"name": "task_state", "schema": task_state_schema(),
+                "json_schema": {"name": "task_state", "schema": task_state_schema(route),
                                 "strict": True}}
     if kind == "json_object":
         return {"type": "json_object"}
@@ -154,3 +187,14 @@ def check_progression(previous: TaskState, new: TaskState, chain: tuple[Subgoal,
         raise AnswerError("dependency", "subgoal", new.subgoal.value,
                           f"skips {i_new - i_prev - 1} subgoal(s) after "
                           f"{previous.subgoal.value!r} (at most {max_advance} step per update)")
+
+
+def adopt_next_node(new: TaskState, given: NodeRef) -> TaskState:
+    """``new`` with the route tracker's node, when the answer names that node; raises
+    `AnswerError` (kind "dependency") when it names none or another one."""
+    got = new.next_node
+    if got is None or got.index != given.index:
+        raise AnswerError("dependency", "next_node.index",
+                          None if got is None else got.index,
+                          f"must copy the route's next node (index {given.index})")
+    return dataclasses.replace(new, next_node=given)

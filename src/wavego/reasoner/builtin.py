@@ -27,20 +27,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
 
 from wavego.errors import ConfigError
 from wavego.executor.protocols import ReasonerContext
 from wavego.reasoner.similarity import image_similarity
 from wavego.robot_spec import Mode
-from wavego.route.tracker import RouteFix
-from wavego.types import U8, NodeRef, Subgoal, TaskState
-
-
-class RouteSource(Protocol):
-    """Where the robot is on its route memory now (`wavego.route.tracker.LiveRoute`)."""
-
-    def locate(self, rgb: U8 | None = None) -> RouteFix: ...
+from wavego.route.tracker import RouteFix, RouteSource
+from wavego.types import NodeRef, Subgoal, TaskState
 
 
 def task_chain(terminal_mode: Mode | None) -> tuple[Subgoal, ...]:

@@ -13,6 +13,11 @@ episode's token budget is raised as a `VLMFailure`, a `MalformedTaskState`. The 
 rejected ``taskstate_malformed`` audit record whose note says why, with the attempts and the
 measured latency. Nothing invalid reaches the predictor.
 
+Route setting (``route=``, a `wavego.route.tracker.LiveRoute`): each update localises on the
+route memory first; the request then carries the tracker's next node and route progress, the
+schema asks for ``next_node`` too, and an answer that does not name the tracker's node is a
+dependency failure (the tracker's exact node replaces the model's copy).
+
 Latency: every call's wall-clock latency is measured (`last_latency`, `calls`); in simulation
 the runtime applies it in simulated time (`TimingConfig.measured_reasoner_latency`).
 
@@ -44,6 +49,7 @@ from wavego.reasoner import _http
 from wavego.reasoner._prompt import messages
 from wavego.reasoner._schema import (
     AnswerError,
+    adopt_next_node,
     check_progression,
     parse_answer,
     read_completion,
@@ -52,6 +58,7 @@ from wavego.reasoner._schema import (
 )
 from wavego.reasoner.builtin import task_chain
 from wavego.robot_spec import DEFAULT_ROBOT, RobotSpec
+from wavego.route.tracker import RouteFix, RouteSource
 from wavego.types import U8, TaskState
 
 log = logging.getLogger(__name__)
@@ -198,8 +205,10 @@ class VLMReasoner:
     def __init__(self, config: VLMConfig | None = None, *, api_key: str | None = None,
                  robot: RobotSpec = DEFAULT_ROBOT, rng: np.random.Generator | None = None,
                  clock: Callable[[], float] = time.monotonic,
-                 sleep: Callable[[float], None] = time.sleep) -> None:
+                 sleep: Callable[[float], None] = time.sleep,
+                 route: RouteSource | None = None) -> None:
         self.config = config or VLMConfig()
+        self.route = route
         self._endpoint = self.config.endpoint
         self._key = _Secret(api_key) if api_key else None
         self._robot = robot
@@ -293,7 +302,8 @@ class VLMReasoner:
                            f"{self.tokens_spent} tokens spent; a request may need "
                            f"max_tokens={cfg.max_tokens} more")
         chain = ctx.previous.dependencies or task_chain(ctx.terminal_mode)
-        reply = self._exchange(self._body(ctx, chain), start)
+        fix = self.route.locate(ctx.observation.rgb) if self.route is not None else None
+        reply = self._exchange(self._body(ctx, chain, fix), start)
         try:
             doc = reply.json()
         except ValueError as err:
@@ -304,6 +314,8 @@ class VLMReasoner:
             state = parse_answer(read_completion(doc).content)
             check_progression(ctx.previous, state, chain, max_advance=cfg.max_advance,
                               allow_goal_lost=cfg.allow_goal_lost)
+            if fix is not None:
+                state = adopt_next_node(state, fix.node_ref())
         except AnswerError as err:
             raise _Problem(FailureKind(err.kind), err.field, err.value, err.reason) from None
         elapsed = self._clock() - start
@@ -332,20 +344,22 @@ class VLMReasoner:
         self.tokens_spent += tokens
         return tokens
 
-    def _body(self, ctx: ReasonerContext, chain: tuple[Any, ...]) -> bytes:
+    def _body(self, ctx: ReasonerContext, chain: tuple[Any, ...],
+              fix: RouteFix | None = None) -> bytes:
         cfg = self.config
         earlier = [img for _, img in self._frames] if cfg.frames > 1 else []
         payload: dict[str, Any] = {
             "model": cfg.model,
             "messages": messages(self._robot, ctx, chain, earlier,
-                                 min_side=cfg.image_min_side, max_side=cfg.image_max_side),
+                                 min_side=cfg.image_min_side, max_side=cfg.image_max_side,
+                                 route=fix),
             "max_tokens": cfg.max_tokens,
             "temperature": cfg.temperature,
             "stream": False,
         }
         if cfg.seed is not None:
             payload["seed"] = cfg.seed
-        fmt = response_format(cfg.response_format)
+        fmt = response_format(cfg.response_format, route=fix is not None)
         if fmt is not None:
             payload["response_format"] = fmt
         obs = ctx.observation

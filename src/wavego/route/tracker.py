@@ -82,6 +82,13 @@ class NodeCorrector(Protocol):
     def propose(self, route: Route, index: int, rgb: U8) -> int | None: ...
 
 
+class RouteSource(Protocol):
+    """Where the robot is on its route memory now: what a reasoner in the route setting
+    holds (`LiveRoute`, or a test's scripted source)."""
+
+    def locate(self, rgb: U8 | None = None) -> RouteFix: ...
+
+
 class RouteTracker:
     """Localises one run on one route; `update` each tick (or each reasoner call)."""
 

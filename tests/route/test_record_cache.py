@@ -10,7 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from safetensors.numpy import save
 
+from wavego._atomic import sha256_file
 from wavego.errors import RouteRecordingFailed
 from wavego.robot_spec import Mode
 from wavego.route import Route, RouteConfig
@@ -68,25 +70,31 @@ def test_cache_hit_returns_identical_arrays(tmp_path: Path, episode: EpisodeSpec
     assert first.same_as(route) and cache.recorded == 1
     second = RouteCache(tmp_path).get(episode)
     assert second.same_as(route)
-    assert sorted(p.suffix for p in tmp_path.iterdir()) == [".json", ".npz"]
+    assert sorted(p.suffix for p in tmp_path.iterdir()) == [".json", ".safetensors"]
 
 
-@pytest.mark.parametrize("damage", ["truncate_npz", "garble_json", "drop_npz", "wrong_key"])
+@pytest.mark.parametrize("damage", ["truncate_arrays", "garble_json", "drop_arrays", "wrong_key",
+                                    "wrong_shape"])
 def test_corrupt_cache_is_reported_and_recorded_again(tmp_path: Path, episode: EpisodeSpec,
                                                       route: Route, damage: str) -> None:
     cache = RouteCache(tmp_path)
     key = cache.key(episode)
     cache.store(key, route)
-    npz, side = cache.paths(key)
-    if damage == "truncate_npz":
-        npz.write_bytes(npz.read_bytes()[: npz.stat().st_size // 2])
+    arrays, side = cache.paths(key)
+    if damage == "truncate_arrays":
+        arrays.write_bytes(arrays.read_bytes()[: arrays.stat().st_size // 2])
     elif damage == "garble_json":
         side.write_text('{"format": 1, "key"')
-    elif damage == "drop_npz":
-        npz.unlink()
-    else:
+    elif damage == "drop_arrays":
+        arrays.unlink()
+    elif damage == "wrong_key":
         meta = json.loads(side.read_text())
         side.write_text(json.dumps({**meta, "key": "0" * 64}))
+    else:  # a well-formed file whose hash matches, holding arrays that do not fit
+        arrays.write_bytes(save({**{k: v.copy() for k, v in route.arrays().items()},
+                                 "poses": np.zeros((route.n, 2))}))
+        meta = json.loads(side.read_text())
+        side.write_text(json.dumps({**meta, "arrays_sha256": sha256_file(arrays)}))
     with pytest.warns(RouteCacheWarning, match=side.name):
         again = cache.get(episode)
     assert again.same_as(route) and cache.recorded == 1

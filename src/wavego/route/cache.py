@@ -8,27 +8,27 @@ on: the sha256 of the episode's static fields (canonical JSON), the `RouteConfig
 simulator configuration and `FORMAT_VERSION`. A changed config is a new key, never a stale
 hit.
 
-On disk, per key: ``<key>.npz`` (the arrays) and ``<key>.json`` (format, key, episode id, the
-npz's sha256, the recording stats), each written atomically (`wavego._atomic`), the JSON
-last: it is the commit record, so a crash between the two leaves a miss, not a torn route.
-A sidecar or npz that does not match (unreadable, wrong format or key, hash mismatch, arrays
-that do not validate) is reported with a `RouteCacheWarning` and re-recorded.
+On disk, per key: ``<key>.safetensors`` (the arrays; safetensors, not ``.npz``, because the
+package never reads a format that can unpickle — tests/faults/test_safe_loading.py) and
+``<key>.json`` (format, key, episode id, the arrays' sha256, the recording stats), each
+written atomically (`wavego._atomic`), the JSON last: it is the commit record, so a crash
+between the two leaves a miss, not a torn route. A sidecar or array file that does not match
+(unreadable, wrong format or key, hash mismatch, arrays that do not validate) is reported
+with a `RouteCacheWarning` and re-recorded.
 """
 
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import warnings
-import zipfile
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from safetensors.numpy import load as st_load
+from safetensors.numpy import save as st_save
 
 from wavego._atomic import sha256_file, write_bytes, write_json
-from wavego.errors import InvalidValue
 from wavego.route.memory import DEFAULT_ROUTE, FORMAT_VERSION, Route, RouteConfig, RouteStats
 from wavego.route.record import canonical_json, record_route, route_basis
 from wavego.sim.config import SimConfig
@@ -73,7 +73,7 @@ class RouteCache:
 
     def paths(self, key: str) -> tuple[Path, Path]:
         """(arrays, sidecar) of ``key``."""
-        return self.folder / f"{key}.npz", self.folder / f"{key}.json"
+        return self.folder / f"{key}.safetensors", self.folder / f"{key}.json"
 
     def get(self, episode: EpisodeSpec) -> Route:
         """The cached route of ``episode``, recorded and stored first when missing or bad;
@@ -91,11 +91,11 @@ class RouteCache:
     def load(self, episode: EpisodeSpec, key: str | None = None) -> Route | None:
         """The cached route, or None when there is none (or it was unusable: warned)."""
         key = key or self.key(episode)
-        npz, side = self.paths(key)
+        arrays, side = self.paths(key)
         if not side.exists():
             return None
         try:
-            return _read(npz, side, key, episode.id)
+            return _read(arrays, side, key, episode.id)
         except _Unusable as err:
             warnings.warn(f"route cache {side.name}: {err}; recording it again",
                           RouteCacheWarning, stacklevel=2)
@@ -103,19 +103,15 @@ class RouteCache:
 
     def store(self, key: str, route: Route) -> None:
         self.folder.mkdir(parents=True, exist_ok=True)
-        npz, side = self.paths(key)
-        buf = io.BytesIO()
-        a = route.arrays()
-        np.savez(buf, rgb=a["rgb"], depth=a["depth"], poses=a["poses"],
-                 true_poses=a["true_poses"], modes=a["modes"])
-        write_bytes(npz, buf.getvalue())
+        arrays, side = self.paths(key)
+        write_bytes(arrays, st_save({k: v.copy() for k, v in route.arrays().items()}))
         write_json(side, {"format": FORMAT_VERSION, "key": key, "episode_id": route.episode_id,
                           "nodes": route.n, "length": route.length,
-                          "npz_sha256": sha256_file(npz), "config": self.config.to_dict(),
+                          "arrays_sha256": sha256_file(arrays), "config": self.config.to_dict(),
                           "stats": route.stats.to_dict()}, indent=1)
 
 
-def _read(npz: Path, side: Path, key: str, episode_id: str) -> Route:
+def _read(arrays: Path, side: Path, key: str, episode_id: str) -> Route:
     try:
         meta: Any = json.loads(side.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
@@ -125,14 +121,13 @@ def _read(npz: Path, side: Path, key: str, episode_id: str) -> Route:
     if meta.get("format") != FORMAT_VERSION or meta.get("key") != key:
         raise _Unusable(f"format/key {meta.get('format')!r}/{str(meta.get('key'))[:12]!r} "
                         f"!= {FORMAT_VERSION}/{key[:12]}")
-    if not npz.exists():
-        raise _Unusable(f"{npz.name} is missing")
-    if sha256_file(npz) != meta.get("npz_sha256"):
-        raise _Unusable(f"{npz.name} does not match its recorded sha256 (partial or altered)")
+    if not arrays.exists():
+        raise _Unusable(f"{arrays.name} is missing")
+    if sha256_file(arrays) != meta.get("arrays_sha256"):
+        raise _Unusable(f"{arrays.name} does not match its recorded sha256 (partial or altered)")
     try:
-        with np.load(npz, allow_pickle=False) as z:
-            arrays = {name: z[name] for name in _ARRAYS}
+        loaded = st_load(arrays.read_bytes())
         stats = RouteStats.from_dict(meta.get("stats"))
-        return Route.from_arrays(episode_id, arrays, stats)
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile, InvalidValue) as err:
-        raise _Unusable(f"arrays unreadable ({err})") from None
+        return Route.from_arrays(episode_id, {name: loaded[name] for name in _ARRAYS}, stats)
+    except Exception as err:  # safetensors raises its own types; InvalidValue from validation
+        raise _Unusable(f"arrays unreadable ({type(err).__name__}: {err})") from None

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from wavego.errors import ConfigError
 from wavego.sim.controller import ControllerConfig
 from wavego.sim.mjcf import RobotDynamics
+from wavego.sim.odometry import OdometryConfig
 from wavego.sim.sensors import SensorConfig
 from wavego.sim.yielding import YieldConfig
 
@@ -14,7 +15,8 @@ from wavego.sim.yielding import YieldConfig
 @dataclass(frozen=True)
 class SimConfig:
     """Defaults follow ../shared/DESIGN.md: physics 200 Hz, controller 50 Hz, commands 10 Hz.
-    Sensor geometry, rates, latencies and noise live in ``sensors``."""
+    Sensor geometry, rates, latencies and noise live in ``sensors``; the drift of the
+    dead-reckoning estimate in ``odometry``."""
 
     physics_dt: float = 0.005
     tick_s: float = 0.02
@@ -26,6 +28,7 @@ class SimConfig:
     deadlock_distance: float = 0.3
     # how movers react to the robot (yield, then turn back): the same for every method
     movers: YieldConfig = field(default_factory=YieldConfig)
+    odometry: OdometryConfig = field(default_factory=OdometryConfig)
 
     def __post_init__(self) -> None:
         if not self.physics_dt > 0:

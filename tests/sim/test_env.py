@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import wavego  # noqa: F401  (registers the env)
+import wavego.sim  # noqa: F401  (registers the env)
 from wavego.errors import InvalidAction, ResetNeeded
 from wavego.sim.env import ImageNavEnv
 from wavego.sim.episodes import EpisodeSpec, make_suite

@@ -1,8 +1,10 @@
 """Fingerprint the closed-loop behaviour: sha256 of each short run's audit log and result.
 
-    python scripts/behaviour_fingerprint.py --out /tmp/fp_branch.json
-    PYTHONPATH=/path/to/other/checkout/src python scripts/behaviour_fingerprint.py --out /tmp/fp_base.json
-    cmp /tmp/fp_base.json /tmp/fp_branch.json      # identical files: identical behaviour
+    python scripts/behaviour_fingerprint.py --out /tmp/fp_new.json
+    git worktree add /tmp/base <commit>       # then, from /tmp/base (its checkpoints/):
+    PYTHONPATH=/tmp/base/src python <this checkout>/scripts/behaviour_fingerprint.py \
+        --out /tmp/fp_base.json
+    cmp /tmp/fp_base.json /tmp/fp_new.json    # identical files: identical behaviour
 
 A refactor that claims "no behaviour change" runs this before and after and compares the two
 JSON files byte for byte. The runs: the first ``--episodes`` episodes of the ``id`` suite
@@ -24,8 +26,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from wavego.eval.closed_loop import run_episode
 from wavego.eval.methods import method_config
+
+from wavego.eval.closed_loop import run_episode
 from wavego.sim.episodes import EpisodeSpec, make_suite
 
 try:  # where RunConfig lives since the assembly module; older commits keep it in the runner

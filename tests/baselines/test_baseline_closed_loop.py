@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from wavego.assembly import PREDICTORS, RunConfig
 from wavego.baselines import METHODS
-from wavego.eval.closed_loop import PREDICTORS, RunConfig, run_episode
+from wavego.eval.closed_loop import run_episode
 from wavego.executor import read_audit
 from wavego.sim.episodes import make_suite
 

@@ -167,7 +167,8 @@ def test_depth_sees_a_step_the_lidar_misses() -> None:
 def test_learned_predictor_runs_closed_loop_with_its_goal_cue(tmp_path: Path) -> None:
     """The shipped checkpoints through the whole loop: every rollout validated, every
     dispatched command recorded once, nothing non-finite reaches the world."""
-    from wavego.eval.closed_loop import RunConfig, run_episode
+    from wavego.assembly import RunConfig
+    from wavego.eval.closed_loop import run_episode
     from wavego.sim.episodes import make_suite
 
     episode = make_suite("id", 1, 0)[0]

@@ -12,7 +12,8 @@ from typing import Any
 
 import pytest
 
-from wavego.eval.closed_loop import RunConfig, run_episode
+from wavego.assembly import RunConfig
+from wavego.eval.closed_loop import run_episode
 from wavego.reasoner import initial_task_state
 from wavego.reasoner.vlm import VLMConfig
 from wavego.sim.episodes import make_suite

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from wavego.assembly import method_config
 from wavego.eval.long_episode import LEG_LENGTH, make_legs, run_long_episode
-from wavego.eval.methods import method_config
 from wavego.sim.episodes import make_suite
 
 

@@ -20,8 +20,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+from wavego.assembly import runner_risk_weights
 from wavego.errors import InvalidValue, MalformedTaskState
-from wavego.eval.closed_loop import runner_risk_weights
 from wavego.executor import (
     HeuristicRiskEstimator,
     MemoryAudit,

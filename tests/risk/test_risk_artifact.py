@@ -11,7 +11,7 @@ import pytest
 from risk_helpers import observation, prediction, ring_scan
 
 from wavego._atomic import sha256_file
-from wavego.eval.closed_loop import (
+from wavego.assembly import (
     FALLBACK_THRESHOLDS,
     RunConfig,
     make_risk_estimator,

@@ -80,15 +80,3 @@ def test_bad_arguments_are_refused() -> None:
         learn_then_test(np.zeros((5, 3)), np.array([0.1, 0.2, 0.3]), 1.5, 0.1)
     with pytest.raises(ConfigError, match="deltas"):
         conformal_risk_control(np.zeros((5, 3)), np.array([0.3, 0.2, 0.1]), 0.1)
-
-
-def test_the_default_threshold_is_not_bought_by_standing_still() -> None:
-    from wavego.risk.sweep import SweepRow, choose
-
-    def row(value: float, sr: float, coll: float, path: float) -> SweepRow:
-        return SweepRow("risk", value, 10, sr, coll, None, 100.0, path, {})
-
-    still = row(0.002, 0.0, 0.0, 1.2)  # never collides because it never moves
-    rows = [still, row(0.05, 0.0, 1.85, 54.0), row(0.5, 0.0, 1.44, 69.4)]
-    assert choose(rows, "risk").value == 0.5
-    assert choose([*rows, row(0.1, 0.2, 9.0, 30.0)], "risk").value == 0.1  # SR comes first

@@ -14,6 +14,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from wavego import paths
 from wavego.errors import WaveGoError
 
 
@@ -24,7 +25,7 @@ def main(argv: Sequence[str]) -> int:
     p.add_argument("--calib", type=Path, required=True, help="risk collection of calib")
     p.add_argument("--test", type=Path, action="append", default=[],
                    help="a test-suite risk collection (repeatable): bound vs observed rate")
-    p.add_argument("--out", type=Path, default=Path("checkpoints/risk"))
+    p.add_argument("--out", type=Path, default=Path(paths.RISK))
     p.add_argument("--alpha", type=float, default=0.1, help="bound on the prefix failure rate")
     p.add_argument("--epsilon", type=float, default=0.1, help="1 - confidence of the bound")
     p.add_argument("--sweep-episodes", type=int, default=10,
@@ -32,7 +33,7 @@ def main(argv: Sequence[str]) -> int:
     p.add_argument("--workers", type=int, default=1, help="processes for the sweep")
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(list(argv))
-    from wavego.risk.pipeline import CalibrateConfig, calibrate
+    from wavego.calibrate.pipeline import CalibrateConfig, calibrate
 
     cmd = "wavego calibrate " + " ".join(argv)
     try:

@@ -15,10 +15,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from wavego._atomic import sha256_file
+from wavego.assembly import EVAL_SUITES, METHODS
 from wavego.errors import ConfigError
 from wavego.eval.backends import BACKENDS
 from wavego.eval.harness import evaluate
-from wavego.eval.methods import EVAL_SUITES, METHODS
 from wavego.eval.metrics import METRIC_KEYS, aggregate
 from wavego.eval.reproduce import load_suite
 from wavego.eval.stats import bootstrap_ci

@@ -15,6 +15,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from wavego import paths
 from wavego.errors import WaveGoError
 from wavego.sim.episodes import SUITES
 
@@ -30,16 +31,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="collection folder")
     p.add_argument("--seed", type=int, default=0, help="suite seed")
     p.add_argument("--episodes-per-shard", type=int, default=4)
-    p.add_argument("--checkpoint", default="checkpoints/predictor")
-    p.add_argument("--goal-head", default="checkpoints/goal_head", help="'none': no goal cue")
+    p.add_argument("--checkpoint", default=paths.PREDICTOR)
+    p.add_argument("--goal-head", default=paths.GOAL_HEAD, help="'none': no goal cue")
     p.add_argument("--no-progress", action="store_true")
     return p
 
 
 def main(argv: Sequence[str]) -> int:
     a = _parser().parse_args(list(argv))
-    from wavego.risk.collect import RiskCollectConfig, collect
-    from wavego.risk.rollout import RolloutConfig
+    from wavego.calibrate.collect import RiskCollectConfig, collect
+    from wavego.calibrate.rollout import RolloutConfig
 
     try:
         config = RiskCollectConfig(

@@ -13,15 +13,9 @@ import argparse
 from collections.abc import Sequence
 from pathlib import Path
 
-from wavego.eval.closed_loop import (
-    DEFAULT_CHECKPOINT,
-    DEFAULT_GOAL_HEAD,
-    PREDICTORS,
-    REASONERS,
-    SELECTORS,
-    RunConfig,
-    run_episode,
-)
+from wavego import paths
+from wavego.assembly import PREDICTORS, REASONERS, SELECTORS, RunConfig
+from wavego.eval.closed_loop import run_episode
 from wavego.reasoner.vlm import VLMConfig
 from wavego.sim.episodes import SUITES, make_suite, read_episodes
 
@@ -46,9 +40,9 @@ def main(argv: Sequence[str]) -> int:
     p.add_argument("--vlm-base-url", default=VLMConfig.base_url,
                    help="OpenAI-compatible endpoint of the VLM (with --reasoner vlm)")
     p.add_argument("--vlm-model", default=VLMConfig.model, help="served model name")
-    p.add_argument("--checkpoint", default=DEFAULT_CHECKPOINT,
+    p.add_argument("--checkpoint", default=paths.PREDICTOR,
                    help="learned predictor checkpoint folder (with --predictor learned)")
-    p.add_argument("--goal-head", default=DEFAULT_GOAL_HEAD,
+    p.add_argument("--goal-head", default=paths.GOAL_HEAD,
                    help="terminal-event head giving the learned rollouts a goal cue "
                         "('none': no cue)")
     p.add_argument("--out", type=Path, default=Path("runs/latest"), help="output folder")

@@ -23,9 +23,9 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+from wavego.assembly import method_config
 from wavego.errors import ConfigError
 from wavego.eval.closed_loop import run_episode
-from wavego.eval.methods import method_config
 from wavego.eval.metrics import episode_row
 from wavego.sim.episodes import spec_from_dict
 

@@ -1,232 +1,51 @@
 """The closed-loop runner: one episode, one executor configuration, one result file.
 
-    from wavego.eval import RunConfig, run_episode
+    from wavego.assembly import RunConfig
+    from wavego.eval import run_episode
     result = run_episode(make_suite("id", 1, 0)[0], RunConfig(selector="risk"), out_dir)
 
-It builds the env for the episode, the predictor and the selector by name, the built-in
-reasoner, a `JsonlAudit` and the `Runtime`, then runs controller ticks through `SimPlant`
-until the task state reaches ``done`` (the runner then declares done to the env, which scores
-it) or the episode's timeout. Success, SPL, collisions and path length come from
-``env.metrics()`` — ground truth — never from the executor. Reaction latency is measured by
-`ReactionMonitor` from the world's obstacle oracle (see `wavego.eval.reaction`).
+It builds the env for the episode, has `wavego.assembly` build the predictor, selector, risk
+estimator and reasoner the config names, opens a `JsonlAudit` and the `Runtime`, then runs
+controller ticks through `SimPlant` until the task state reaches ``done`` (the runner then
+declares done to the env, which scores it) or the episode's timeout. Success, SPL,
+collisions and path length come from ``env.metrics()`` — ground truth — never from the
+executor. Reaction latency is measured by `ReactionMonitor` from the world's obstacle oracle
+(see `wavego.eval.reaction`).
 """
 
 from __future__ import annotations
 
 import math
 import time
-import warnings
-from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from wavego._atomic import write_json
-from wavego.errors import ConfigError
-from wavego.eval.reaction import CountingAudit, Invalidation, ReactionMonitor, p95
-from wavego.executor import (
-    EntropyK,
-    FixedK,
-    HeuristicRiskEstimator,
-    HeuristicWeights,
-    JsonlAudit,
-    PrefixSelector,
-    Runtime,
-    RuntimeConfig,
-    UncertaintyK,
+from wavego.assembly import (
+    FALLBACK_THRESHOLDS,
+    RunConfig,
+    make_predictor,
+    make_reasoner,
+    make_risk_estimator,
+    make_selector,
+    resolved_threshold,
+    risk_artifact_for,
 )
-from wavego.executor.protocols import Predictor, Reasoner, RiskEstimator
-from wavego.executor.selectors import RiskBudgetK
-from wavego.reasoner import BuiltinReasoner, BuiltinReasonerConfig, initial_task_state
-from wavego.reasoner.vlm import VLMConfig, VLMReasoner
+from wavego.eval.reaction import CountingAudit, ReactionMonitor, p95
+from wavego.executor import JsonlAudit, Runtime, RuntimeConfig
+from wavego.reasoner import initial_task_state
 from wavego.sim.config import SimConfig
 from wavego.sim.env import ImageNavEnv
 from wavego.sim.episodes import EpisodeSpec
 from wavego.sim.plant import SimPlant
-from wavego.sim.reference_predictor import ReferencePredictor
 from wavego.sim.world import World
 from wavego.types import Command, CommandKind, Subgoal
 
-PREDICTORS: tuple[str, ...] = ("reference", "learned", "action_only", "nwm_cem", "futurenav")
-DEFAULT_CHECKPOINT = "checkpoints/predictor"
-DEFAULT_GOAL_HEAD = "checkpoints/goal_head"
-DEFAULT_RISK_ARTIFACT = "checkpoints/risk"
-REASONERS: tuple[str, ...] = ("builtin", "vlm")
-SELECTORS: tuple[str, ...] = ("fixed4", "fixed8", "fixed16", "entropy", "uncertainty", "risk")
 RESULT_VERSION = 1
 TRACE_EVERY = 10  # controller ticks between recorded poses of the driven trajectory
-
-
-def runner_risk_weights() -> HeuristicWeights:
-    """The untrained heuristic's weights as this runner uses them: its default LiDAR
-    proximity term (0.4 per step from 0.6 m of gap, with the body as a 0.35 m disc) makes
-    every door and wall-side pass K = 0 at any useful δ, and its per-step mode-change term
-    (0.05 on every step of a proposal chunk) vetoes every transition; both are softened here.
-    Hand-set,
-    not calibrated; the calibrated risk model replaces all of this."""
-    return HeuristicWeights(proximity=0.04, proximity_scale=0.3, mode_change=0.01)
-
-
-@dataclass(frozen=True)
-class RunConfig:
-    """What one closed-loop run varies. Thresholds are hand-set defaults, not tuned values."""
-
-    predictor: str = "reference"
-    selector: str = "risk"
-    interruption: bool = True
-    # thresholds; None: the value chosen on `calib` in the risk artifact when it applies
-    # (learned predictor, same checkpoint), else the hand-set `FALLBACK_THRESHOLDS`
-    delta: float | None = None  # risk budget δ of RiskBudgetK
-    entropy_threshold: float | None = None  # EntropyK θ (nats)
-    uncertainty_threshold: float | None = None  # UncertaintyK θ
-    seed: int = 0  # env reset seed (sensor noise)
-    invalidation: Invalidation = Invalidation.FROZEN
-    risk_weights: HeuristicWeights = field(default_factory=runner_risk_weights)
-    reasoner: BuiltinReasonerConfig = field(default_factory=BuiltinReasonerConfig)
-    runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
-    # "builtin" (default) or "vlm": a served vision-language model (`vlm` says where; its API
-    # key is read from the environment variable that `VLMConfig.api_key_env` names)
-    reasoner_backend: str = "builtin"
-    vlm: VLMConfig | None = None
-    # the learned predictor's checkpoint folder, and the terminal-event head that gives its
-    # rollouts a goal cue (None: no cue, the reasoner falls back to image similarity)
-    checkpoint: str = DEFAULT_CHECKPOINT
-    goal_head: str | None = DEFAULT_GOAL_HEAD
-    # the calibrated risk model (`wavego calibrate`); used by selector "risk" when it was
-    # calibrated for this predictor checkpoint, else the untrained heuristic (None: always)
-    risk_artifact: str | None = DEFAULT_RISK_ARTIFACT
-
-    def __post_init__(self) -> None:
-        if self.predictor not in PREDICTORS:
-            raise ConfigError("predictor", self.predictor, f"must be one of {PREDICTORS}")
-        if self.selector not in SELECTORS:
-            raise ConfigError("selector", self.selector, f"must be one of {SELECTORS}")
-        if self.reasoner_backend not in REASONERS:
-            raise ConfigError("reasoner_backend", self.reasoner_backend,
-                              f"must be one of {REASONERS}")
-        if not isinstance(self.invalidation, Invalidation):
-            object.__setattr__(self, "invalidation", Invalidation(self.invalidation))
-
-
-FALLBACK_THRESHOLDS = {"delta": 0.2, "entropy_threshold": 1.0, "uncertainty_threshold": 0.15}
-
-
-def risk_artifact_for(config: RunConfig) -> Any:
-    """The calibrated risk artifact when it applies to this run's predictor, else None (no
-    artifact, the reference predictor, or a learned checkpoint it was not calibrated for —
-    then with a warning: re-run scripts/make_risk.sh)."""
-    if config.risk_artifact is None or config.predictor != "learned":
-        return None
-    path = Path(config.risk_artifact)
-    if not (path / "manifest.json").is_file():
-        return None
-    from wavego._atomic import sha256_file
-    from wavego.risk.artifact import load_risk_artifact
-
-    art = _cached(("risk", str(path)), lambda: load_risk_artifact(path))
-    ckpt = Path(config.checkpoint) / "manifest.json"
-    if not ckpt.is_file() or sha256_file(ckpt) != art.predictor_id:
-        warnings.warn(f"risk artifact {path} was calibrated for another predictor checkpoint "
-                      f"than {config.checkpoint}; using the untrained heuristic", stacklevel=2)
-        return None
-    return art
-
-
-def resolved_threshold(config: RunConfig, name: str) -> float:
-    """``config.<name>`` or, when None, the artifact's calibrated value or the fallback."""
-    value = getattr(config, name)
-    if value is not None:
-        return float(value)
-    art = risk_artifact_for(config)
-    return float(art.thresholds[name]) if art is not None else FALLBACK_THRESHOLDS[name]
-
-
-def make_risk_estimator(config: RunConfig) -> RiskEstimator:
-    """The calibrated estimator of the risk artifact when it applies, else the heuristic (a
-    fresh one per episode: the calibrated one keeps the previous scan)."""
-    art = risk_artifact_for(config)
-    if art is None:
-        return HeuristicRiskEstimator(config.risk_weights)
-    from wavego.risk.artifact import CalibratedRiskEstimator
-
-    return CalibratedRiskEstimator(art)
-
-
-def make_selector(config: RunConfig) -> PrefixSelector:
-    """The prefix selector named by ``config.selector``."""
-    name = config.selector
-    if name.startswith("fixed"):
-        return FixedK(int(name[len("fixed"):]))
-    if name == "entropy":
-        return EntropyK(resolved_threshold(config, "entropy_threshold"))
-    if name == "uncertainty":
-        return UncertaintyK(resolved_threshold(config, "uncertainty_threshold"))
-    if name == "risk":
-        return RiskBudgetK(resolved_threshold(config, "delta"))
-    raise ConfigError("selector", name, f"must be one of {SELECTORS}")
-
-
-def make_reasoner(config: RunConfig) -> Reasoner:
-    """The task-state reasoner ``config`` names (a fresh one per episode)."""
-    if config.reasoner_backend == "vlm":
-        return VLMReasoner.from_env(config.vlm or VLMConfig())
-    return BuiltinReasoner(config.reasoner)
-
-
-def make_predictor(config: RunConfig, world: World, episode: EpisodeSpec) -> Predictor:
-    """The predictor ``config.predictor`` names: the reference TEST DEVICE (privileged), or
-    the learned world–action model from ``config.checkpoint`` (with the goal cue of
-    ``config.goal_head`` when given). Learned models load lazily: torch only when asked."""
-    if config.predictor == "reference":
-        return ReferencePredictor(world, episode)
-    if config.predictor == "learned":
-        from wavego.predictor.cued import GoalCuedPredictor
-        from wavego.predictor.inference import LearnedPredictor
-
-        ckpt, goal_path = config.checkpoint, config.goal_head
-        learned: LearnedPredictor = _cached(("learned", ckpt), lambda: LearnedPredictor(ckpt))
-        if goal_path is None:
-            return learned
-        from wavego.predictor.goal_head import GoalRecognizer
-
-        head = _cached(("goal", goal_path), lambda: GoalRecognizer(goal_path))
-        return GoalCuedPredictor(learned, head)
-    if config.predictor in ("action_only", "nwm_cem", "futurenav"):  # docs/baselines.md
-        from wavego.baselines import (
-            DEFAULT_CHECKPOINTS,
-            MeasuredPredictor,
-            baseline_predictor,
-            load_baseline,
-        )
-
-        name = config.predictor
-        path = DEFAULT_CHECKPOINTS[name] if config.checkpoint == DEFAULT_CHECKPOINT else (
-            config.checkpoint)
-        # the loaded model is shared; the predictor is fresh (the CEM planner's rng restarts)
-        base: Predictor = baseline_predictor(_cached((name, path),
-                                                     lambda: load_baseline(path, name)))
-        if config.goal_head is not None:  # the same learned goal cue as "learned" gets
-            from wavego.predictor.cued import GoalCuedPredictor
-            from wavego.predictor.goal_head import GoalRecognizer
-
-            gpath = config.goal_head
-            base = GoalCuedPredictor(base, _cached(("goal", gpath), lambda: GoalRecognizer(gpath)))
-        if name == "nwm_cem":  # its measured compute per call is its simulated latency
-            return MeasuredPredictor(base, config.runtime.timing.predictor_latency)
-        return base
-    raise ConfigError("predictor", config.predictor, f"must be one of {PREDICTORS}")
-
-
-_MODELS: dict[tuple[str, str], Any] = {}
-
-
-def _cached(key: tuple[str, str], load: Callable[[], Any]) -> Any:
-    """One loaded (and hash-checked) model per path per process, reused across episodes."""
-    if key not in _MODELS:
-        _MODELS[key] = load()
-    return _MODELS[key]
 
 
 @dataclass(frozen=True)

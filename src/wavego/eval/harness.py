@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from wavego.assembly import method_config
 from wavego.errors import ConfigError
 from wavego.eval.backends import Task, run_tasks
-from wavego.eval.methods import method_config
 from wavego.eval.metrics import aggregate
 from wavego.eval.runs import RunFolder, run_manifest
 from wavego.eval.stats import bootstrap_ci

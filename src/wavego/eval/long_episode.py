@@ -1,7 +1,7 @@
 """Our analogue of the paper's Table real: one long multi-goal episode in one scene.
 
     legs = make_legs(read_episodes("episodes/id.jsonl")[0], n_goals=5, rng=np.random.default_rng(0))
-    summary = run_long_episode(legs, method_config("wavego"), "out/long")
+    summary = run_long_episode(legs, method_config("wavego"), "out/long")   # wavego.assembly
 
 `make_legs` keeps the first episode of a suite as leg 0 (without its terminal posture) and
 draws each next goal in the same scene with the episode machinery's planner: a cell every mode
@@ -25,15 +25,15 @@ from typing import Any
 
 import numpy as np
 
-from wavego.eval import closed_loop
-from wavego.eval.closed_loop import (
-    TRACE_EVERY,
+from wavego.assembly import (
     RunConfig,
     make_predictor,
     make_reasoner,
+    make_risk_estimator,
     make_selector,
 )
-from wavego.executor import HeuristicRiskEstimator, JsonlAudit, Runtime
+from wavego.eval.closed_loop import TRACE_EVERY
+from wavego.executor import JsonlAudit, Runtime
 from wavego.reasoner import initial_task_state
 from wavego.sim.env import ImageNavEnv
 from wavego.sim.episodes import DEFAULT_SAMPLING, EpisodeSpec
@@ -74,13 +74,6 @@ def make_legs(base: EpisodeSpec, n_goals: int, rng: np.random.Generator) -> list
     return legs
 
 
-def _risk_estimator(config: RunConfig) -> Any:
-    """The runner's own choice of risk estimator (calibrated when it applies) where the
-    runner offers one, else its heuristic."""
-    make = getattr(closed_loop, "make_risk_estimator", None)
-    return make(config) if make is not None else HeuristicRiskEstimator(config.risk_weights)
-
-
 def run_long_episode(legs: list[EpisodeSpec], config: RunConfig, out_dir: str | Path
                      ) -> dict[str, Any]:
     """Run the legs back to back in one world; writes one audit log per leg."""
@@ -104,7 +97,7 @@ def run_long_episode(legs: list[EpisodeSpec], config: RunConfig, out_dir: str | 
         start_t, start_len = world.time, world.tally.path_length
         with JsonlAudit(audit_path) as audit:
             runtime = Runtime(predictor=make_predictor(config, world, leg),
-                              risk=_risk_estimator(config),
+                              risk=make_risk_estimator(config),
                               selector=make_selector(config),
                               goal_image=world.render_view(leg.goal_image_pose)[0],
                               task_state=initial_task_state(None),

@@ -19,21 +19,16 @@ the mover is still out of sight).
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from enum import StrEnum
 from typing import Any
 
 import numpy as np
 
+from wavego.assembly.config import Invalidation
 from wavego.executor.audit import ExecutionRecord
 from wavego.robot_spec import Mode
 from wavego.sim.groundtruth import ObstacleOracle
 from wavego.sim.world import World, mode_collision_mask
 from wavego.types import Command, CommandKind, Drive, Observation
-
-
-class Invalidation(StrEnum):
-    FROZEN = "frozen"
-    SCHEDULED = "scheduled"
 
 
 @dataclass(frozen=True)

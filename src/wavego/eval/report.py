@@ -25,7 +25,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from wavego._atomic import write_text
-from wavego.eval.methods import ABLATIONS, EVAL_SUITES, MAIN_METHODS, METHODS
+from wavego.assembly import ABLATIONS, EVAL_SUITES, MAIN_METHODS, METHODS
 from wavego.eval.metrics import aggregate
 from wavego.eval.stats import bootstrap_ci, mcnemar_exact, pair_rows, paired_bootstrap
 

@@ -26,10 +26,10 @@ import numpy as np
 from tqdm import tqdm
 
 from wavego._atomic import sha256_file, write_json, write_text
+from wavego.assembly import ABLATIONS, EVAL_SUITES, MAIN_METHODS, method_config
 from wavego.errors import ConfigError
 from wavego.eval.harness import PreparedRun, finish, prepare, run_prepared
 from wavego.eval.long_episode import make_legs, run_long_episode
-from wavego.eval.methods import ABLATIONS, EVAL_SUITES, MAIN_METHODS, method_config
 from wavego.eval.report import Results, write_report
 from wavego.eval.runs import StaleRunError, git_commit
 from wavego.eval.stopping import cancellation_probes, settling_trials, summarize_cancellation

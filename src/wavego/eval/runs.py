@@ -25,8 +25,8 @@ from pathlib import Path
 from typing import Any
 
 from wavego._atomic import sha256_file, write_json
+from wavego.assembly import RunConfig
 from wavego.errors import ConfigError
-from wavego.eval.closed_loop import RunConfig
 
 RUN_VERSION = 1
 LEDGER = "episodes.jsonl"

@@ -18,8 +18,8 @@ from typing import Any
 import numpy as np
 
 from wavego._atomic import write_json
+from wavego.assembly import runner_risk_weights
 from wavego.errors import AuditFileError, ConfigError
-from wavego.eval.closed_loop import runner_risk_weights
 from wavego.executor import (
     HeuristicRiskEstimator,
     JsonlAudit,

@@ -1,8 +1,9 @@
 """The conditional-risk model (eq:step-risk, eq:prefix-risk): failure labels, the six cues,
 the hazard model, prefix-level calibration, distribution-free budgets and the artifact.
 
-Light to import: the collection, sweep and pipeline modules (which pull in the simulator and
-the closed-loop runner) are imported from their own modules."""
+The pipeline that collects data, fits, calibrates and sweeps thresholds closed loop is
+`wavego.calibrate`: it runs episodes, so it sits above the runner, while this model sits
+below the assembly that builds a run's risk estimator from the artifact."""
 
 from wavego.risk.artifact import (
     DEFAULT_RISK_ARTIFACT,

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from wavego import paths
 from wavego._atomic import sha256_file, write_json
 from wavego.errors import InvalidValue
 from wavego.risk.cues import SCALAR_CUES, STEP_CUES, CueConfig, CueTracker
@@ -28,7 +29,7 @@ from wavego.types import F64, HORIZON, Observation, Prediction
 
 FORMAT = "wavego-risk/1"
 MODEL_FILE, MANIFEST = "risk.json", "manifest.json"
-DEFAULT_RISK_ARTIFACT = "checkpoints/risk"
+DEFAULT_RISK_ARTIFACT = paths.RISK
 
 
 class RiskArtifactError(InvalidValue):

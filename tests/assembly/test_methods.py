@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from wavego.assembly import ABLATIONS, MAIN_METHODS, METHODS, availability, method_config
 from wavego.errors import ConfigError
-from wavego.eval.methods import ABLATIONS, MAIN_METHODS, METHODS, availability, method_config
 
 
 def _ckpt(root: Path, name: str) -> None:

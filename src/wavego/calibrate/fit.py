@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wavego.calibrate.collect import load_collection
 from wavego.errors import ConfigError
 from wavego.risk.calibration import (
     KS,
@@ -23,7 +24,6 @@ from wavego.risk.calibration import (
     prefix_outcomes,
     stepwise_metrics,
 )
-from wavego.risk.collect import load_collection
 from wavego.risk.model import (
     HazardModel,
     design,

@@ -10,7 +10,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wavego.eval.closed_loop import RunConfig, done_action, make_predictor
+from wavego import paths
+from wavego.assembly import RunConfig, make_predictor
+from wavego.eval.closed_loop import done_action
 from wavego.executor import FixedK, Runtime, RuntimeConfig
 from wavego.executor.audit import ExecutionRecord
 from wavego.reasoner import BuiltinReasoner, initial_task_state
@@ -45,8 +47,8 @@ class RecordingRisk:
 class RolloutConfig:
     """What the collection runs: the predictor checkpoint, its goal head, the env seed."""
 
-    checkpoint: str = "checkpoints/predictor"
-    goal_head: str | None = "checkpoints/goal_head"
+    checkpoint: str = paths.PREDICTOR
+    goal_head: str | None = paths.GOAL_HEAD
     env_seed: int = 0
     failure: FailureConfig = field(default_factory=FailureConfig)
     cues: CueConfig = field(default_factory=CueConfig)

@@ -16,7 +16,8 @@ from typing import Any
 
 from tqdm import tqdm
 
-from wavego.eval.closed_loop import RunConfig, run_episode
+from wavego.assembly import RunConfig
+from wavego.eval.closed_loop import run_episode
 from wavego.sim.episodes import EpisodeSpec
 
 PARAM = {"risk": "delta", "entropy": "entropy_threshold", "uncertainty": "uncertainty_threshold"}

@@ -15,8 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from wavego.assembly import FALLBACK_THRESHOLDS, RunConfig
+from wavego.calibrate.fit import Dataset, evaluate, fit_all, load_dataset, prefix_pairs
+from wavego.calibrate.report import Report, write_report
+from wavego.calibrate.sweep import choose, run_sweep
 from wavego.errors import ConfigError
-from wavego.eval.closed_loop import FALLBACK_THRESHOLDS, RunConfig
 from wavego.risk.artifact import RiskArtifact, save_risk_artifact
 from wavego.risk.calibration import KS, cumulative_risk, plot_reliability
 from wavego.risk.conformal import (
@@ -28,11 +31,8 @@ from wavego.risk.conformal import (
     unit_losses,
 )
 from wavego.risk.cues import STEP_CUES, CueConfig
-from wavego.risk.fit import Dataset, evaluate, fit_all, load_dataset, prefix_pairs
 from wavego.risk.labels import CAUSES, FailureConfig, failed_within
 from wavego.risk.model import HazardModel
-from wavego.risk.report import Report, write_report
-from wavego.risk.sweep import choose, run_sweep
 from wavego.sim.episodes import make_suite
 
 SWEEP_DELTAS = (0.05, 0.1, 0.2, 0.5)  # δ values swept, plus the learn-then-test δ̂

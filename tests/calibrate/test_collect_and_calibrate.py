@@ -11,13 +11,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-import wavego.risk.collect as rc
+import wavego.calibrate.collect as rc
+from wavego.calibrate.pipeline import CalibrateConfig, calibrate
+from wavego.calibrate.rollout import EpisodeRecords, RolloutConfig
 from wavego.errors import ConfigError
 from wavego.predictor.shards import ShardError
 from wavego.risk.artifact import load_risk_artifact
 from wavego.risk.cues import SCALAR_CUES, STEP_CUES
-from wavego.risk.pipeline import CalibrateConfig, calibrate
-from wavego.risk.rollout import EpisodeRecords, RolloutConfig
 from wavego.types import HORIZON
 
 

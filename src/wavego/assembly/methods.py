@@ -1,6 +1,6 @@
 """The methods and execution rules the benchmark compares, by name, as `RunConfig` values.
 
-    from wavego.eval.methods import method_config
+    from wavego.assembly.methods import method_config
     config = method_config("wavego")        # learned predictor + risk selector + interruption
 
 Main-results rows (Table main-results): ``wavego`` (learned predictor, calibrated-risk
@@ -10,20 +10,19 @@ baselines ``action_only``, ``nwm_cem``, ``futurenav`` (each its own predictor, f
 interruption on). Ablation rows (Table ablations) all use the one frozen learned predictor;
 ``fixed8`` is ``navwam`` and ``full`` is ``wavego``, so the harness runs each once.
 
-A method whose predictor is not registered in `closed_loop.PREDICTORS`, or whose checkpoint
-folder has no ``manifest.json``, raises `ConfigError` saying which command trains it; the
+A method whose predictor is not registered in `wavego.assembly.config.PREDICTORS`, or whose
+checkpoint folder has no ``manifest.json``, raises `ConfigError` saying which command trains it; the
 reproduction then marks its rows as not run.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
+from wavego import paths
+from wavego.assembly.config import PREDICTORS, SELECTORS, RunConfig
 from wavego.errors import ConfigError
-from wavego.eval import closed_loop
-from wavego.eval.closed_loop import DEFAULT_CHECKPOINT, DEFAULT_GOAL_HEAD, RunConfig
 
 
 @dataclass(frozen=True)
@@ -39,24 +38,23 @@ class Method:
     train_hint: str  # the command that makes the checkpoint
 
     def __post_init__(self) -> None:
-        if self.selector not in closed_loop.SELECTORS:
-            raise ConfigError("selector", self.selector,
-                              f"must be one of {closed_loop.SELECTORS}")
+        if self.selector not in SELECTORS:
+            raise ConfigError("selector", self.selector, f"must be one of {SELECTORS}")
 
 
-RISK_ARTIFACT = "checkpoints/risk"
 _TRAIN_LEARNED = ("wavego train --config configs/predictor_default.json --data data/train "
-                  "--out checkpoints/predictor/")
+                  f"--out {paths.PREDICTOR}/")
 
 
 def _learned(name: str, label: str, selector: str, interruption: bool = True) -> Method:
-    return Method(name, label, "learned", selector, interruption, DEFAULT_CHECKPOINT,
+    return Method(name, label, "learned", selector, interruption, paths.PREDICTOR,
                   _TRAIN_LEARNED)
 
 
 def _baseline(name: str, label: str) -> Method:
-    return Method(name, label, name, "fixed8", True, f"checkpoints/{name}",
-                  f"wavego train --method {name} --out checkpoints/{name}/")
+    folder = paths.method_checkpoint(name)
+    return Method(name, label, name, "fixed8", True, folder,
+                  f"wavego train --method {name} --out {folder}/")
 
 
 METHODS: dict[str, Method] = {m.name: m for m in (
@@ -98,9 +96,9 @@ def method_config(name: str, root: str | Path = ".", seed: int = 0) -> RunConfig
     Raises `ConfigError` (field ``checkpoint`` or ``predictor``) when the method cannot run
     here: the message names the command that makes what is missing."""
     m = get_method(name)
-    if m.predictor not in closed_loop.PREDICTORS:
+    if m.predictor not in PREDICTORS:
         raise ConfigError("predictor", m.predictor,
-                          f"not available in this build (known: {closed_loop.PREDICTORS}); "
+                          f"not available in this build (known: {PREDICTORS}); "
                           f"it comes with its checkpoint: {m.train_hint}")
     base = Path(root)
     if m.checkpoint is None:
@@ -110,16 +108,13 @@ def method_config(name: str, root: str | Path = ".", seed: int = 0) -> RunConfig
     if not (ckpt / "manifest.json").is_file():
         raise ConfigError("checkpoint", str(ckpt),
                           f"checkpoint missing, train it with `{m.train_hint}`")
-    head = base / DEFAULT_GOAL_HEAD
+    head = base / paths.GOAL_HEAD
     goal_head = str(head) if (head / "manifest.json").is_file() else None
-    config = RunConfig(predictor=m.predictor, selector=m.selector,
-                       interruption=m.interruption, seed=seed, checkpoint=str(ckpt),
-                       goal_head=goal_head)
-    if "risk_artifact" in {f.name for f in dataclasses.fields(RunConfig)}:
-        # the calibrated risk model (`wavego calibrate`), resolved under the same root; the
-        # runner falls back to its heuristic where it is absent or was made for another model
-        config = dataclasses.replace(config, risk_artifact=str(base / RISK_ARTIFACT))
-    return config
+    # the calibrated risk model (`wavego calibrate`) is resolved under the same root; the
+    # runner falls back to its heuristic where it is absent or was made for another model
+    return RunConfig(predictor=m.predictor, selector=m.selector,
+                     interruption=m.interruption, seed=seed, checkpoint=str(ckpt),
+                     goal_head=goal_head, risk_artifact=str(base / paths.RISK))
 
 
 def availability(root: str | Path = ".") -> dict[str, str | None]:

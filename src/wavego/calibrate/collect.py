@@ -29,6 +29,7 @@ from safetensors.numpy import load as st_load
 from tqdm import tqdm
 
 from wavego._atomic import sha256_file
+from wavego.calibrate.rollout import EpisodeRecords, RolloutConfig, rollout
 from wavego.errors import ConfigError
 from wavego.predictor.shards import (
     ShardError,
@@ -40,7 +41,6 @@ from wavego.predictor.shards import (
     write_json_atomic,
 )
 from wavego.risk.labels import CAUSES
-from wavego.risk.rollout import EpisodeRecords, RolloutConfig, rollout
 from wavego.sim.episodes import SUITES, make_suite
 
 FORMAT = "wavego-risk-shards/1"

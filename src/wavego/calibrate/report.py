@@ -10,10 +10,10 @@ from pathlib import Path
 from typing import Any
 
 from wavego._atomic import write_text
+from wavego.calibrate.sweep import SweepRow
 from wavego.risk.calibration import KS, Metrics
 from wavego.risk.conformal import BudgetChoice
 from wavego.risk.labels import FailureConfig
-from wavego.risk.sweep import SweepRow
 
 
 def _f(v: float | None, nd: int = 3) -> str:

@@ -1,0 +1,132 @@
+"""Config → objects: the predictor, selector, risk estimator and reasoner of one run.
+
+    predictor = make_predictor(config, world, episode)
+    runtime = Runtime(predictor=predictor, risk=make_risk_estimator(config),
+                      selector=make_selector(config), reasoner=make_reasoner(config), ...)
+
+The one place a name becomes a configured object, below every user of it: the closed-loop
+runner (`wavego.eval.closed_loop`), the long episode, the risk collection and threshold sweep
+(`wavego.calibrate`) and the fault matrix. Learned models load lazily (torch only when a run
+asks for one) and once per process (`wavego.assembly.cache`).
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+from wavego import paths
+from wavego._atomic import sha256_file
+from wavego.assembly.cache import cached
+from wavego.assembly.config import FALLBACK_THRESHOLDS, PREDICTORS, SELECTORS, RunConfig
+from wavego.errors import ConfigError
+from wavego.executor import EntropyK, FixedK, HeuristicRiskEstimator, PrefixSelector, UncertaintyK
+from wavego.executor.protocols import Predictor, Reasoner, RiskEstimator
+from wavego.executor.selectors import RiskBudgetK
+from wavego.reasoner import BuiltinReasoner
+from wavego.reasoner.vlm import VLMConfig, VLMReasoner
+from wavego.risk.artifact import CalibratedRiskEstimator, RiskArtifact, load_risk_artifact
+from wavego.sim.episodes import EpisodeSpec
+from wavego.sim.reference_predictor import ReferencePredictor
+from wavego.sim.world import World
+
+
+def risk_artifact_for(config: RunConfig) -> RiskArtifact | None:
+    """The calibrated risk artifact when it applies to this run's predictor, else None (no
+    artifact, the reference predictor, or a learned checkpoint it was not calibrated for —
+    then with a warning: re-run scripts/make_risk.sh)."""
+    if config.risk_artifact is None or config.predictor != "learned":
+        return None
+    path = Path(config.risk_artifact)
+    if not (path / "manifest.json").is_file():
+        return None
+    art: RiskArtifact = cached(("risk", str(path)), lambda: load_risk_artifact(path))
+    ckpt = Path(config.checkpoint) / "manifest.json"
+    if not ckpt.is_file() or sha256_file(ckpt) != art.predictor_id:
+        warnings.warn(f"risk artifact {path} was calibrated for another predictor checkpoint "
+                      f"than {config.checkpoint}; using the untrained heuristic", stacklevel=2)
+        return None
+    return art
+
+
+def resolved_threshold(config: RunConfig, name: str) -> float:
+    """``config.<name>`` or, when None, the artifact's calibrated value or the fallback."""
+    value = getattr(config, name)
+    if value is not None:
+        return float(value)
+    art = risk_artifact_for(config)
+    return float(art.thresholds[name]) if art is not None else FALLBACK_THRESHOLDS[name]
+
+
+def make_risk_estimator(config: RunConfig) -> RiskEstimator:
+    """The calibrated estimator of the risk artifact when it applies, else the heuristic (a
+    fresh one per episode: the calibrated one keeps the previous scan)."""
+    art = risk_artifact_for(config)
+    if art is None:
+        return HeuristicRiskEstimator(config.risk_weights)
+    return CalibratedRiskEstimator(art)
+
+
+def make_selector(config: RunConfig) -> PrefixSelector:
+    """The prefix selector named by ``config.selector``."""
+    name = config.selector
+    if name.startswith("fixed"):
+        return FixedK(int(name[len("fixed"):]))
+    if name == "entropy":
+        return EntropyK(resolved_threshold(config, "entropy_threshold"))
+    if name == "uncertainty":
+        return UncertaintyK(resolved_threshold(config, "uncertainty_threshold"))
+    if name == "risk":
+        return RiskBudgetK(resolved_threshold(config, "delta"))
+    raise ConfigError("selector", name, f"must be one of {SELECTORS}")
+
+
+def make_reasoner(config: RunConfig) -> Reasoner:
+    """The task-state reasoner ``config`` names (a fresh one per episode)."""
+    if config.reasoner_backend == "vlm":
+        return VLMReasoner.from_env(config.vlm or VLMConfig())
+    return BuiltinReasoner(config.reasoner)
+
+
+def make_predictor(config: RunConfig, world: World, episode: EpisodeSpec) -> Predictor:
+    """The predictor ``config.predictor`` names: the reference TEST DEVICE (privileged), or
+    the learned world–action model from ``config.checkpoint`` (with the goal cue of
+    ``config.goal_head`` when given). Learned models load lazily: torch only when asked."""
+    if config.predictor == "reference":
+        return ReferencePredictor(world, episode)
+    if config.predictor == "learned":
+        from wavego.predictor.cued import GoalCuedPredictor
+        from wavego.predictor.inference import LearnedPredictor
+
+        ckpt, goal_path = config.checkpoint, config.goal_head
+        learned: LearnedPredictor = cached(("learned", ckpt), lambda: LearnedPredictor(ckpt))
+        if goal_path is None:
+            return learned
+        from wavego.predictor.goal_head import GoalRecognizer
+
+        head = cached(("goal", goal_path), lambda: GoalRecognizer(goal_path))
+        return GoalCuedPredictor(learned, head)
+    if config.predictor in ("action_only", "nwm_cem", "futurenav"):  # docs/baselines.md
+        from wavego.baselines import (
+            DEFAULT_CHECKPOINTS,
+            MeasuredPredictor,
+            baseline_predictor,
+            load_baseline,
+        )
+
+        name = config.predictor
+        path = DEFAULT_CHECKPOINTS[name] if config.checkpoint == paths.PREDICTOR else (
+            config.checkpoint)
+        # the loaded model is shared; the predictor is fresh (the CEM planner's rng restarts)
+        base: Predictor = baseline_predictor(cached((name, path),
+                                                    lambda: load_baseline(path, name)))
+        if config.goal_head is not None:  # the same learned goal cue as "learned" gets
+            from wavego.predictor.cued import GoalCuedPredictor
+            from wavego.predictor.goal_head import GoalRecognizer
+
+            gpath = config.goal_head
+            base = GoalCuedPredictor(base, cached(("goal", gpath), lambda: GoalRecognizer(gpath)))
+        if name == "nwm_cem":  # its measured compute per call is its simulated latency
+            return MeasuredPredictor(base, config.runtime.timing.predictor_latency)
+        return base
+    raise ConfigError("predictor", config.predictor, f"must be one of {PREDICTORS}")

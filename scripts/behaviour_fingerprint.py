@@ -21,20 +21,20 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import hashlib
+import importlib
 import json
 import tempfile
 from pathlib import Path
 from typing import Any
 
-from wavego.eval.methods import method_config
-
 from wavego.eval.closed_loop import run_episode
 from wavego.sim.episodes import EpisodeSpec, make_suite
 
-try:  # where RunConfig lives since the assembly module; older commits keep it in the runner
-    from wavego.assembly import RunConfig
-except ImportError:  # pragma: no cover - only when fingerprinting a commit before issue 14
-    from wavego.eval.closed_loop import RunConfig  # type: ignore[no-redef, attr-defined]
+try:  # where the configs live since wavego.assembly
+    from wavego.assembly import RunConfig, method_config
+except ImportError:  # a commit from before issue 14 keeps them in eval/
+    RunConfig = importlib.import_module("wavego.eval.closed_loop").RunConfig
+    method_config = importlib.import_module("wavego.eval.methods").method_config
 
 SELECTORS = ("fixed4", "fixed8", "fixed16", "entropy", "uncertainty", "risk")
 WALL_CLOCK_KEYS = frozenset({"wall_s"})

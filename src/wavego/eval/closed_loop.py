@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -89,6 +89,14 @@ def done_action(world: World) -> dict[str, Any]:
             "mode_event": 0, "done": 1}
 
 
+def runtime_config(config: RunConfig, episode: EpisodeSpec) -> RuntimeConfig:
+    """``config.runtime`` with the two fields the run owns: the run's interruption switch and
+    the episode's terminal mode. Every other field is the caller's, copied by
+    `dataclasses.replace` so a field added to `RuntimeConfig` can never be dropped here."""
+    return replace(config.runtime, interruption=config.interruption,
+                   terminal_mode=episode.terminal_mode)
+
+
 def run_episode(episode: EpisodeSpec, config: RunConfig, out_dir: str | Path,
                 sim_config: SimConfig | None = None) -> EpisodeResult:
     """Run one closed-loop episode; writes ``out_dir``/audit.jsonl, result.json and
@@ -105,10 +113,7 @@ def run_episode(episode: EpisodeSpec, config: RunConfig, out_dir: str | Path,
         raise RuntimeError("env.reset() built no world")
     plant = SimPlant(world, warmup=False)
     inner = make_predictor(config, world, episode)
-    rcfg = RuntimeConfig(timing=config.runtime.timing, freshness=config.runtime.freshness,
-                         clearance=config.runtime.clearance, residual=config.runtime.residual,
-                         gate=config.runtime.gate, candidates=config.runtime.candidates,
-                         interruption=config.interruption, terminal_mode=episode.terminal_mode)
+    rcfg = runtime_config(config, episode)
     with JsonlAudit(audit_path) as jsonl:
         klog = CountingAudit(jsonl)
         runtime = Runtime(predictor=inner, risk=make_risk_estimator(config),

@@ -20,16 +20,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from wavego.baselines import (
-    DEFAULT_CHECKPOINTS,
-    METHODS,
-    BaselineConfig,
-    NWMCEMPredictor,
-    baseline_predictor,
-    build_model,
-    load_baseline,
-    save_baseline,
-)
+from wavego import paths
+from wavego.baselines import BaselineConfig, baseline_model, baseline_names
+from wavego.baselines.checkpoint import load_baseline, save_baseline
+from wavego.baselines.factory import baseline_predictor
+from wavego.baselines.nwm_cem.predictor import NWMCEMPredictor
 from wavego.executor.config import TimingConfig
 from wavego.predictor.synthetic import synthetic_context
 
@@ -37,7 +32,8 @@ from wavego.predictor.synthetic import synthetic_context
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    p.add_argument("--methods", nargs="+", default=list(baseline_names()),
+                   choices=baseline_names())
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--n", type=int, default=100)
     p.add_argument("--population", type=int, default=None, help="override cem.population")
@@ -47,10 +43,11 @@ def main() -> None:
     ctx = synthetic_context(np.random.default_rng(0), n_hist=4, n_past=3)
     nominal = TimingConfig().predictor_latency
     for method in args.methods:
-        folder = Path(DEFAULT_CHECKPOINTS[method])
+        folder = Path(paths.method_checkpoint(method))
         if not (folder / "manifest.json").is_file():
             cfg = BaselineConfig.load(Path("configs") / f"{method}.json")
-            folder = save_baseline(Path(tempfile.mkdtemp()) / method, build_model(cfg, 0), cfg)
+            model = baseline_model(method).build(cfg, 0)
+            folder = save_baseline(Path(tempfile.mkdtemp()) / method, model, cfg)
             print(f"{method}: no shipped checkpoint, random init of configs/{method}.json")
         ckpt = load_baseline(folder, method)
         pred = baseline_predictor(ckpt)

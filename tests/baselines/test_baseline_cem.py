@@ -10,7 +10,10 @@ from baseline_helpers import CEM_TINY
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wavego.baselines import CEMConfig, NWMCEMPredictor, cem_plan, interpolation, load_baseline
+from wavego.baselines import CEMConfig
+from wavego.baselines.checkpoint import load_baseline
+from wavego.baselines.nwm_cem.cem import cem_plan, interpolation
+from wavego.baselines.nwm_cem.predictor import NWMCEMPredictor
 from wavego.predictor.synthetic import synthetic_context
 
 

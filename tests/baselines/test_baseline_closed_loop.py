@@ -8,13 +8,13 @@ from pathlib import Path
 import pytest
 
 from wavego.assembly import PREDICTORS, RunConfig
-from wavego.baselines import METHODS
+from wavego.baselines import baseline_names
 from wavego.eval.closed_loop import run_episode
 from wavego.executor import read_audit
 from wavego.sim.episodes import make_suite
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", baseline_names())
 def test_completes_a_truncated_episode(method: str, tiny_ckpts: dict[str, Path],
                                        tmp_path: Path) -> None:
     assert method in PREDICTORS

@@ -9,12 +9,12 @@ import re
 import pytest
 from baseline_helpers import ROOT, tiny
 
-from wavego.baselines import METHODS, BaselineConfig, CEMConfig
+from wavego.baselines import BaselineConfig, CEMConfig, baseline_names
 from wavego.errors import ConfigError
 from wavego.predictor.config import TrainConfig
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", baseline_names())
 def test_shipped_config_has_the_main_models_data_split_and_budget(method: str) -> None:
     cfg = BaselineConfig.load(ROOT / "configs" / f"{method}.json")
     main = TrainConfig.load(ROOT / "configs" / "predictor_default.json")

@@ -7,7 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wavego.baselines import METHODS, MeasuredPredictor, NWMCEMPredictor, load_predictor
+from wavego.baselines import baseline_names
+from wavego.baselines.factory import load_predictor
+from wavego.baselines.latency import MeasuredPredictor
+from wavego.baselines.nwm_cem.predictor import NWMCEMPredictor
 from wavego.executor import PredictorFailure, validate_prediction
 from wavego.executor.protocols import call_latency
 from wavego.predictor.synthetic import synthetic_context
@@ -15,7 +18,7 @@ from wavego.robot_spec import DEFAULT_ROBOT, MODES, Mode
 from wavego.types import HORIZON, Prediction
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", baseline_names())
 @pytest.mark.parametrize(("n_hist", "mode", "language"), [
     (0, Mode.WHEEL, None), (2, Mode.WALK, "go to the blue panel"), (4, Mode.CROUCH, None)])
 def test_predictions_are_valid(method: str, n_hist: int, mode: Mode, language: str | None,

@@ -9,12 +9,14 @@ import pytest
 import torch
 from baseline_helpers import DATA, VAL, tiny
 
-from wavego.baselines import METHODS, PolicyModel, load_baseline, train_baseline
-from wavego.baselines.trainer import CURVES, STATE_DIR
+from wavego.baselines import baseline_names
+from wavego.baselines.checkpoint import load_baseline
+from wavego.baselines.policy import PolicyModel
+from wavego.baselines.trainer import CURVES, STATE_DIR, train_baseline
 from wavego.predictor.checkpoint import CheckpointError
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", baseline_names())
 def test_trains_and_records(method: str, tiny_ckpts: dict[str, Path]) -> None:
     folder = tiny_ckpts[method]
     man = json.loads((folder / "manifest.json").read_text())
@@ -29,7 +31,7 @@ def test_trains_and_records(method: str, tiny_ckpts: dict[str, Path]) -> None:
     assert ("action" in terms) == (method != "nwm_cem")
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", baseline_names())
 def test_loss_falls_on_a_small_pool(method: str, tmp_path: Path) -> None:
     from wavego.predictor.synthetic import SyntheticDataset
 

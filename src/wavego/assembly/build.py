@@ -19,6 +19,7 @@ from wavego import paths
 from wavego._atomic import sha256_file
 from wavego.assembly.cache import cached
 from wavego.assembly.config import FALLBACK_THRESHOLDS, PREDICTORS, SELECTORS, RunConfig
+from wavego.baselines.registry import baseline_names, get_baseline
 from wavego.errors import ConfigError
 from wavego.executor import EntropyK, FixedK, HeuristicRiskEstimator, PrefixSelector, UncertaintyK
 from wavego.executor.protocols import Predictor, Reasoner, RiskEstimator
@@ -106,27 +107,31 @@ def make_predictor(config: RunConfig, world: World, episode: EpisodeSpec) -> Pre
 
         head = cached(("goal", goal_path), lambda: GoalRecognizer(goal_path))
         return GoalCuedPredictor(learned, head)
-    if config.predictor in ("action_only", "nwm_cem", "futurenav"):  # docs/baselines.md
-        from wavego.baselines import (
-            DEFAULT_CHECKPOINTS,
-            MeasuredPredictor,
-            baseline_predictor,
-            load_baseline,
-        )
-
-        name = config.predictor
-        path = DEFAULT_CHECKPOINTS[name] if config.checkpoint == paths.PREDICTOR else (
-            config.checkpoint)
-        # the loaded model is shared; the predictor is fresh (the CEM planner's rng restarts)
-        base: Predictor = baseline_predictor(cached((name, path),
-                                                    lambda: load_baseline(path, name)))
-        if config.goal_head is not None:  # the same learned goal cue as "learned" gets
-            from wavego.predictor.cued import GoalCuedPredictor
-            from wavego.predictor.goal_head import GoalRecognizer
-
-            gpath = config.goal_head
-            base = GoalCuedPredictor(base, cached(("goal", gpath), lambda: GoalRecognizer(gpath)))
-        if name == "nwm_cem":  # its measured compute per call is its simulated latency
-            return MeasuredPredictor(base, config.runtime.timing.predictor_latency)
-        return base
+    if config.predictor in baseline_names():  # docs/baselines.md
+        return _baseline_predictor(config)
     raise ConfigError("predictor", config.predictor, f"must be one of {PREDICTORS}")
+
+
+def _baseline_predictor(config: RunConfig) -> Predictor:
+    """A baseline's predictor from its checkpoint folder (``checkpoints/<name>`` unless the
+    config names another than the learned predictor's default), with the same learned goal
+    cue as "learned" gets, and its measured compute as latency where its spec says so."""
+    from wavego.baselines.checkpoint import load_baseline
+    from wavego.baselines.factory import baseline_predictor
+    from wavego.baselines.latency import MeasuredPredictor
+
+    name = config.predictor
+    path = paths.method_checkpoint(name) if config.checkpoint == paths.PREDICTOR else (
+        config.checkpoint)
+    # the loaded model is shared; the predictor is fresh (the CEM planner's rng restarts)
+    base: Predictor = baseline_predictor(cached((name, path),
+                                                lambda: load_baseline(path, name)))
+    if config.goal_head is not None:
+        from wavego.predictor.cued import GoalCuedPredictor
+        from wavego.predictor.goal_head import GoalRecognizer
+
+        gpath = config.goal_head
+        base = GoalCuedPredictor(base, cached(("goal", gpath), lambda: GoalRecognizer(gpath)))
+    if get_baseline(name).measured_latency:
+        return MeasuredPredictor(base, config.runtime.timing.predictor_latency)
+    return base

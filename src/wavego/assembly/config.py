@@ -2,7 +2,9 @@
 back on. Validated at construction, so a bad name fails before any episode runs.
 
 The names a config may hold (predictors, selectors, reasoners) are listed here once; the CLI's
-choices and the factories of `wavego.assembly.build` read them.
+choices and the factories of `wavego.assembly.build` read them. The predictors are the two of
+the core (the privileged reference and the learned joint model) and every baseline folder of
+`wavego.baselines` (its registry), so a new baseline needs no line here.
 """
 
 from __future__ import annotations
@@ -11,12 +13,13 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 
 from wavego import paths
+from wavego.baselines.registry import baseline_names
 from wavego.errors import ConfigError
 from wavego.executor import HeuristicWeights, RuntimeConfig
 from wavego.reasoner import BuiltinReasonerConfig
 from wavego.reasoner.vlm import VLMConfig
 
-PREDICTORS: tuple[str, ...] = ("reference", "learned", "action_only", "nwm_cem", "futurenav")
+PREDICTORS: tuple[str, ...] = ("reference", "learned", *baseline_names())
 REASONERS: tuple[str, ...] = ("builtin", "vlm")
 SELECTORS: tuple[str, ...] = ("fixed4", "fixed8", "fixed16", "entropy", "uncertainty", "risk")
 # the hand-set thresholds used where no risk artifact calibrated them (not tuned values)

@@ -1,18 +1,20 @@
-"""The methods and execution rules the benchmark compares, by name, as `RunConfig` values.
+"""The methods and execution rules the benchmark compares, by name, as `RunConfig` values:
+the method table that ``wavego evaluate --method``, the harness and the report read.
 
     from wavego.assembly.methods import method_config
     config = method_config("wavego")        # learned predictor + risk selector + interruption
 
-Main-results rows (Table main-results): ``wavego`` (learned predictor, calibrated-risk
-selector, interruption), ``navwam`` (the same learned joint world–action predictor with fixed
-K = 8 and interruption: the paper's NavWAM-style row equals its fixed-K = 8 row), and the
-baselines ``action_only``, ``nwm_cem``, ``futurenav`` (each its own predictor, fixed K = 8,
-interruption on). Ablation rows (Table ablations) all use the one frozen learned predictor;
-``fixed8`` is ``navwam`` and ``full`` is ``wavego``, so the harness runs each once.
+Main-results rows (Table main-results): every baseline folder of `wavego.baselines` in its
+`BaselineSpec.order` (each its own predictor, fixed K = 8, interruption on), then ``navwam``
+(the learned joint world–action predictor with fixed K = 8 and interruption: the paper's
+NavWAM-style row equals its fixed-K = 8 row) and ``wavego`` (learned predictor,
+calibrated-risk selector, interruption). Ablation rows (Table ablations) all use the one
+frozen learned predictor; ``fixed8`` is ``navwam`` and ``full`` is ``wavego``, so the harness
+runs each once.
 
 A method whose predictor is not registered in `wavego.assembly.config.PREDICTORS`, or whose
-checkpoint folder has no ``manifest.json``, raises `ConfigError` saying which command trains it; the
-reproduction then marks its rows as not run.
+checkpoint folder has no ``manifest.json``, raises `ConfigError` saying which command trains
+it; the reproduction then marks its rows as not run.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from pathlib import Path
 
 from wavego import paths
 from wavego.assembly.config import PREDICTORS, SELECTORS, RunConfig
+from wavego.baselines.registry import baseline_names, baselines
+from wavego.baselines.spec import BaselineSpec
 from wavego.errors import ConfigError
 
 
@@ -51,16 +55,15 @@ def _learned(name: str, label: str, selector: str, interruption: bool = True) ->
                   _TRAIN_LEARNED)
 
 
-def _baseline(name: str, label: str) -> Method:
-    folder = paths.method_checkpoint(name)
-    return Method(name, label, name, "fixed8", True, folder,
-                  f"wavego train --method {name} --out {folder}/")
+def _baseline(spec: BaselineSpec) -> Method:
+    """A baseline's row: its own predictor, fixed K = 8, interruption on (docs/baselines.md)."""
+    folder = paths.method_checkpoint(spec.name)
+    return Method(spec.name, spec.label, spec.name, "fixed8", True, folder,
+                  f"wavego train --method {spec.name} --out {folder}/")
 
 
 METHODS: dict[str, Method] = {m.name: m for m in (
-    _baseline("action_only", "Action-only control"),
-    _baseline("nwm_cem", "NWM + CEM"),
-    _baseline("futurenav", "FutureNav-style auxiliary WM"),
+    *(_baseline(spec) for spec in baselines()),  # every folder of wavego.baselines
     _learned("navwam", "NavWAM-style joint W–A", "fixed8"),
     _learned("wavego", "WAVE-Go", "risk"),
     # ablation-only rows (the rest of Table ablations reuses navwam and wavego)
@@ -74,7 +77,7 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("oracle", "Reference predictor (privileged)", "reference", "risk", True, None, ""),
 )}
 
-MAIN_METHODS: tuple[str, ...] = ("action_only", "nwm_cem", "futurenav", "navwam", "wavego")
+MAIN_METHODS: tuple[str, ...] = (*baseline_names(), "navwam", "wavego")
 # (row label, method that runs it) in the paper's order
 ABLATIONS: tuple[tuple[str, str], ...] = (
     ("Fixed K=4", "fixed4"), ("Fixed K=8", "navwam"), ("Fixed K=16", "fixed16"),

@@ -17,7 +17,7 @@ from torch import nn
 
 from wavego._atomic import sha256_file
 from wavego.baselines.config import BaselineConfig
-from wavego.baselines.methods import build_model
+from wavego.baselines.registry import baseline_model
 from wavego.predictor.checkpoint import (
     CheckpointError,
     read_safetensors,
@@ -84,7 +84,7 @@ def load_baseline(path: str | Path, method: str | None = None) -> BaselineCheckp
     if method is not None and config.method != method:
         raise CheckpointError(folder, f"holds method {config.method!r}, expected {method!r}")
     state = read_safetensors(folder / WEIGHTS, files[WEIGHTS])
-    model = build_model(config, seed=0)
+    model = baseline_model(config.method).build(config, 0)
     missing, unexpected = model.load_state_dict(state, strict=False)
     if missing or unexpected:
         raise CheckpointError(folder / WEIGHTS, f"weights do not fit the config: missing "

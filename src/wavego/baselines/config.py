@@ -5,9 +5,10 @@ and data split as ``configs/predictor_default.json``) with two more keys::
 
     {"method": "nwm_cem", "cem": {...}, "nwm": {...}, <every TrainConfig field>}
 
-``method`` names the baseline (`METHODS`); ``cem`` and ``nwm`` are read by ``nwm_cem`` only.
-Each method uses only some of the loss weights of `LossWeights`; a non-zero weight on a term
-the method does not have is refused (a config must say what it trains).
+``method`` names the baseline (a folder of `wavego.baselines`, `wavego.baselines.registry`);
+``cem`` and ``nwm`` are read by ``nwm_cem`` only. Each method uses only some of the loss
+weights of `LossWeights` (its `BaselineSpec.terms`); a non-zero weight on a term the method
+does not have is refused (a config must say what it trains).
 """
 
 from __future__ import annotations
@@ -18,16 +19,9 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from wavego.baselines.registry import baseline_names, get_baseline
 from wavego.errors import ConfigError
 from wavego.predictor.config import TrainConfig
-
-METHODS: tuple[str, ...] = ("action_only", "nwm_cem", "futurenav")
-# the loss terms (`LossWeights` fields) each method trains; every other weight must be 0
-TERMS_USED: dict[str, frozenset[str]] = {
-    "action_only": frozenset({"action", "mode"}),
-    "futurenav": frozenset({"action", "mode", "future", "variance"}),
-    "nwm_cem": frozenset({"future", "variance"}),
-}
 
 
 def _int(name: str, value: Any, lo: int) -> None:
@@ -80,7 +74,7 @@ class CEMConfig:
 
 @dataclass(frozen=True)
 class NWMConfig:
-    """Shape of the action-conditioned latent world model (see `wavego.baselines.nwm`)."""
+    """Shape of the action-conditioned latent world model (see `wavego.baselines.nwm_cem.nwm`)."""
 
     context_hidden: int = 128  # MLP over the history latents, proprio, past actions, LiDAR
     context_dim: int = 64
@@ -101,13 +95,13 @@ class BaselineConfig:
     nwm: NWMConfig = field(default_factory=NWMConfig)
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise ConfigError("method", self.method, f"must be one of {METHODS}")
+        if self.method not in baseline_names():
+            raise ConfigError("method", self.method, f"must be one of {baseline_names()}")
         for name, kind in (("train", TrainConfig), ("cem", CEMConfig), ("nwm", NWMConfig)):
             if not isinstance(getattr(self, name), kind):
                 raise ConfigError(name, type(getattr(self, name)).__name__,
                                   f"must be a {kind.__name__}")
-        used = TERMS_USED[self.method]
+        used = get_baseline(self.method).terms
         for f in fields(self.train.loss):
             w = getattr(self.train.loss, f.name)
             if f.name not in used and w != 0:

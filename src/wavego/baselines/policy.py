@@ -19,17 +19,23 @@ predict no future, so the `Prediction`'s latent is persistence and its disagreem
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from wavego.executor.protocols import PredictionContext
 from wavego.predictor.batch import ACTION_DIM
 from wavego.predictor.config import LossWeights, ModelConfig
+from wavego.predictor.inference import PostConfig, context_arrays, run_torch, to_prediction
 from wavego.predictor.losses import TargetEncoder
 from wavego.predictor.model import MLP, N_CUES, N_MODES, ModelInputs, WorldActionModel
 from wavego.predictor.tensors import Targets
+from wavego.robot_spec import DEFAULT_ROBOT, RobotSpec
+from wavego.types import Prediction
 
 
 class PolicyHead(nn.Module):
@@ -108,3 +114,31 @@ def policy_loss(model: PolicyModel, target: TargetEncoder | None, x: ModelInputs
         logs.update(loss=float(loss), action_mse=float(_masked(mse, m)),
                     mode_acc=float(_masked(acc, m)))
     return loss, logs
+
+
+class PolicyPredictor:
+    """A trained `PolicyModel` as the executor's `Predictor` at batch 1 (eager torch), with
+    the joint predictor's own post-processing (`wavego.predictor.inference.to_prediction`:
+    mode limits, posture snapping, entropy), keeping only the cues a policy has:
+
+    * ``action_entropy``: Σ_c log(σ_c/σ_min) of its action Gaussian + the mode entropy;
+    * ``disagreement``: 0 (one head, no latent prediction: undefined, reported as 0);
+    * ``latent``: the current frame latent held over the H steps (no prediction);
+    * ``extra``: ``mode_confidence`` only (no clearance / continuation heads).
+    """
+
+    name = "policy"
+
+    def __init__(self, model: PolicyModel, robot: RobotSpec = DEFAULT_ROBOT,
+                 post: PostConfig | None = None, threads: int = 1) -> None:
+        self.model = model.eval()
+        self.cfg = model.cfg
+        self.robot, self.post = robot, post or PostConfig()
+        torch.set_num_threads(threads)
+
+    def predict(self, context: PredictionContext) -> Prediction:
+        raw = run_torch(self.model, context_arrays(context, self.cfg))
+        pred = to_prediction(raw, context, self.cfg, self.robot, self.post)
+        h = pred.horizon
+        return dataclasses.replace(pred, disagreement=np.zeros(h),
+                                   extra={"mode_confidence": pred.extra["mode_confidence"]})

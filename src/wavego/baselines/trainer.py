@@ -21,8 +21,8 @@ import torch
 from torch import nn
 
 from wavego.baselines.checkpoint import MANIFEST, save_baseline
-from wavego.baselines.config import TERMS_USED, BaselineConfig
-from wavego.baselines.methods import build_model, method_loss, uses_target
+from wavego.baselines.config import BaselineConfig
+from wavego.baselines.registry import baseline_model, get_baseline
 from wavego.errors import ConfigError
 from wavego.predictor.checkpoint import CheckpointError
 from wavego.predictor.losses import TargetEncoder
@@ -65,8 +65,9 @@ def _obs_encoder(model: nn.Module) -> ObsEncoder:
 def _fresh(cfg: BaselineConfig) -> _State:
     t = cfg.train
     gen = torch.Generator().manual_seed(t.seed)
-    model = build_model(cfg, int(torch.randint(0, 2**31 - 1, (1,), generator=gen)))
-    target = TargetEncoder(_obs_encoder(model)) if uses_target(cfg) else None
+    model = baseline_model(cfg.method).build(
+        cfg, int(torch.randint(0, 2**31 - 1, (1,), generator=gen)))
+    target = TargetEncoder(_obs_encoder(model)) if get_baseline(cfg.method).uses_target else None
     decay = [p for p in model.parameters() if p.ndim >= 2]
     rest = [p for p in model.parameters() if p.ndim < 2]
     opt = torch.optim.AdamW([{"params": decay, "weight_decay": t.weight_decay},
@@ -92,7 +93,7 @@ def _step(st: _State, cfg: BaselineConfig, data: Sampler) -> dict[str, float]:
     future_idx = torch.randperm(t.model.horizon, generator=st.gen)[: t.future_steps].sort().values
     for g in st.opt.param_groups:
         g["lr"] = lr_at(t, st.step)
-    loss, logs = method_loss(st.model, st.target, x, y, cfg, future_idx)
+    loss, logs = baseline_model(cfg.method).loss(st.model, st.target, x, y, cfg, future_idx)
     st.opt.zero_grad(set_to_none=True)
     loss.backward()  # type: ignore[no-untyped-call]
     gnorm = torch.nn.utils.clip_grad_norm_(st.model.parameters(), t.grad_clip)
@@ -111,12 +112,13 @@ def _validate(st: _State, cfg: BaselineConfig, data: Sampler) -> dict[str, float
     st.model.train()
     rng = np.random.default_rng([t.seed, 0x7A1])
     idx = torch.arange(t.model.horizon)
+    loss = baseline_model(cfg.method).loss
     acc: dict[str, float] = {}
     for _ in range(t.val_batches):
         batch = data.sample(rng, t.batch_size)
         x, y = batch_inputs(batch), batch_targets(batch)
         y = y._replace(weight=torch.ones_like(y.weight))
-        for k, v in method_loss(st.model, st.target, x, y, cfg, idx)[1].items():
+        for k, v in loss(st.model, st.target, x, y, cfg, idx)[1].items():
             acc[k] = acc.get(k, 0.0) + v / t.val_batches
     return acc
 
@@ -144,7 +146,7 @@ def train_baseline(cfg: BaselineConfig, data: Sampler, val: Sampler | None, out:
     if loop.done:
         rec = {**(record or {}), "method": cfg.method, **manifest_record(
             st, spec, loop, seed=t.seed, threads=t.num_threads, n_params=n_params(st.model),
-            loss_terms=sorted(TERMS_USED[cfg.method]))}
+            loss_terms=sorted(get_baseline(cfg.method).terms))}
         save_baseline(folder, st.model, cfg, rec)
         plot_curves(folder / CURVES, st.history, st.val_history, cfg.method)
         if not keep_state:

@@ -7,9 +7,10 @@
         --out checkpoints/nwm_cem/       # a baseline (docs/baselines.md)
 
 ``--method`` picks what is trained: ``navwam`` (default) is the joint world–action predictor
-of `wavego.predictor`; ``action_only``, ``nwm_cem`` and ``futurenav`` are the baselines of
-`wavego.baselines`, whose config files name their method. ``--steps N`` overrides the
-config's step budget (the schedule is fitted to N; the manifest records the command).
+of `wavego.predictor`; every other choice is a baseline of `wavego.baselines` (one folder
+each: ``action_only``, ``nwm_cem``, ``futurenav``), whose config files name their method.
+``--steps N`` overrides the config's step budget (the schedule is fitted to N; the manifest
+records the command).
 
 Whole scenes are held out for validation (``val_fraction`` of the config). The manifest of
 the checkpoint records this command, the seed, the data size, wall time, samples/s and the
@@ -26,6 +27,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from wavego.baselines.registry import baseline_names
+
 
 def main(argv: Sequence[str]) -> int:
     p = argparse.ArgumentParser(prog="wavego train", description=__doc__,
@@ -40,7 +43,7 @@ def main(argv: Sequence[str]) -> int:
     p.add_argument("--keep-state", action="store_true",
                    help="keep the resumable training state after completion (~4x the model)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--method", default="navwam", choices=("navwam", *_BASELINES),
+    p.add_argument("--method", default="navwam", choices=("navwam", *baseline_names()),
                    help="navwam: the joint predictor (default); or a baseline")
     p.add_argument("--steps", type=int, default=None, help="override the config's steps")
     args = p.parse_args(list(argv))
@@ -85,9 +88,6 @@ def main(argv: Sequence[str]) -> int:
     return 0
 
 
-_BASELINES = ("action_only", "nwm_cem", "futurenav")
-
-
 def _with_steps(cfg: Any, steps: int) -> Any:
     from wavego.predictor.config import TrainConfig
 
@@ -110,7 +110,8 @@ def _record(args: argparse.Namespace, argv: Sequence[str], data: Any, tr: Any,
 
 
 def _train_baseline(args: argparse.Namespace, argv: Sequence[str]) -> int:
-    from wavego.baselines import BaselineConfig, train_baseline
+    from wavego.baselines.config import BaselineConfig
+    from wavego.baselines.trainer import train_baseline
     from wavego.errors import ConfigError
     from wavego.predictor.dataset import ShardDataset
 

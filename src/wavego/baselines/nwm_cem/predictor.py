@@ -28,9 +28,9 @@ import time
 import numpy as np
 import torch
 
-from wavego.baselines.cem import CEMResult, cem_plan
 from wavego.baselines.config import CEMConfig
-from wavego.baselines.nwm import LatentWorldModel
+from wavego.baselines.nwm_cem.cem import CEMResult, cem_plan
+from wavego.baselines.nwm_cem.nwm import LatentWorldModel
 from wavego.executor.protocols import PredictionContext
 from wavego.predictor.inference import context_arrays
 from wavego.predictor.model import ModelInputs

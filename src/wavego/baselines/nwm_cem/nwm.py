@@ -4,7 +4,7 @@
     ẑ_{t+j+1} = LN(ẑ_{t+j} + f(ẑ_{t+j}, a_{t+j}, c_t + e_j))   for a candidate a_{t..t+H-1}
 
 Unlike the joint predictor it proposes no actions: it predicts the future latents a given
-action sequence leads to, and a planner (`wavego.baselines.cem`) searches action sequences
+action sequence leads to, and a planner (`wavego.baselines.nwm_cem.cem`) searches action sequences
 whose predicted latents approach the goal image's latent.
 
 * **One latent space for observations and the goal.** The goal is an RGB image without depth,

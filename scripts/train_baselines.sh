@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
-# Retrain the three shipped baseline checkpoints (docs/baselines.md) on the same data and with
+# Retrain the shipped baseline checkpoints (docs/baselines.md) on the same data and with
 # the same budget as checkpoints/predictor/: 7,500 steps of 64 samples, the length of the main
 # predictor's chain (3,500 + 2,000 + 2,000 steps, scripts/train_predictor.sh). Run from the
 # repository root with the venv active. Torch runs 1 thread (configs set num_threads 1);
 # JOBS=N trains N of them at a time (default 1; 2 on a 2-core machine); STEPS=N overrides the
-# budget of all three (recorded in each manifest). An interrupted run continues where it
+# budget of all of them (recorded in each manifest). An interrupted run continues where it
 # stopped when the script is started again with RESUME=1.
 set -euo pipefail
 export OMP_NUM_THREADS=1
@@ -14,7 +14,9 @@ JOBS="${JOBS:-1}"
 extra=()
 if [[ -n "${STEPS:-}" ]]; then extra=(--steps "$STEPS"); fi
 running=0
-for m in futurenav action_only nwm_cem; do
+# every registered baseline (one folder of src/wavego/baselines each), trained from configs/<name>.json
+read -r -a METHODS <<< "$(python -c 'from wavego.baselines import baseline_names; print(*baseline_names())')"
+for m in "${METHODS[@]}"; do
   if (( running >= JOBS )); then wait -n; running=$((running - 1)); fi
   wavego train --method "$m" --config "configs/$m.json" --data "${DATA[@]}" \
     --out "checkpoints/$m/" --no-progress ${RESUME:+--resume} "${extra[@]}" &

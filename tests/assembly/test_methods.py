@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from wavego.assembly import ABLATIONS, MAIN_METHODS, METHODS, availability, method_config
+from wavego.baselines import baseline_names
 from wavego.errors import ConfigError
 
 
@@ -28,7 +29,7 @@ def test_wavego_navwam_and_the_ablations_map_to_the_paper_rows(tmp_path: Path) -
     assert rules["Calibrated risk"].interruption is False
     assert [c.selector for c in rules.values()] == ["fixed4", "fixed8", "fixed16", "entropy",
                                                     "uncertainty", "risk", "risk"]
-    assert len(MAIN_METHODS) == 5
+    assert (*baseline_names(), "navwam", "wavego") == MAIN_METHODS
 
 
 def test_missing_checkpoint_names_the_training_command(tmp_path: Path) -> None:

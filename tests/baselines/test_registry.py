@@ -18,8 +18,10 @@ from wavego.baselines.registry import spec_of
 from wavego.errors import ConfigError
 
 
-def test_the_registered_methods_in_the_papers_order() -> None:
-    assert baseline_names() == ("action_only", "nwm_cem", "futurenav")
+def test_the_papers_baselines_are_registered_in_its_order() -> None:
+    """(A new method may join anywhere: only the paper's three are pinned.)"""
+    paper = ["action_only", "nwm_cem", "futurenav"]
+    assert [n for n in baseline_names() if n in paper] == paper
     assert len({s.order for s in baselines()}) == len(baselines())
 
 

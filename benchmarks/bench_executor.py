@@ -91,7 +91,8 @@ def main(n: int = 5000) -> None:
     tick_times = []
     for i in range(n):
         obs = obs_list[i % len(obs_list)]
-        inp = CheckInput((0.5, 0.0, 0.1), (0.5, 0.0, 0.1), 0.06, 0.04, 3, pred, task)
+        inp = CheckInput(drive=(0.5, 0.0, 0.1), previous=(0.5, 0.0, 0.1), hold_left=0.06,
+                         held_for=0.04, offset=3, prediction=pred)
         t0 = time.perf_counter()
         checker.emergency(obs, inp.drive)
         checks.run(obs, inp, task)
@@ -102,8 +103,9 @@ def main(n: int = 5000) -> None:
     queue = ((0.5, 0.0, 0.1),) * 7
     for i in range(n):
         obs = obs_list[(i * 2) // 5 % len(obs_list)]
-        inp = CheckInput((0.5, 0.0, 0.1), (0.5, 0.0, 0.1), 0.02 * (5 - i % 5), 0.02 * (i % 5),
-                         3, pred, task, queue)
+        inp = CheckInput(drive=(0.5, 0.0, 0.1), previous=(0.5, 0.0, 0.1),
+                         hold_left=0.02 * (5 - i % 5), held_for=0.02 * (i % 5), offset=3,
+                         prediction=pred, queue=queue)
         t0 = time.perf_counter()
         checker.emergency(obs, inp.drive)
         checks.run(obs, inp, task)

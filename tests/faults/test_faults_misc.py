@@ -96,7 +96,8 @@ def test_a_capture_stamp_going_back_is_stale_sensing() -> None:
                       posture=np.full(h, 0.33), mode=(Mode.WALK,) * h,
                       action_entropy=np.zeros(h), disagreement=np.zeros(h), stamp=0.0,
                       assumed_mode=Mode.WALK, assumed_task=task)
-    inp = CheckInput((0.3, 0.0, 0.0), (0.3, 0.0, 0.0), 0.1, 0.0, 0, pred, task)
+    inp = CheckInput(drive=(0.3, 0.0, 0.0), previous=(0.3, 0.0, 0.0), hold_left=0.1,
+                     held_for=0.0, offset=0, prediction=pred)
     first = _obs(1.00, 0.98)
     checks.observe(first)
     assert checks.run(first, inp, task)[0] is VetoCode.OK

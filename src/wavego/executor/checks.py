@@ -30,7 +30,6 @@ class CheckInput:
     held_for: float  # s since the command was first dispatched
     offset: int  # j of the command in its prefix
     prediction: Prediction
-    task: TaskState
     queue: tuple[Drive, ...] = ()  # the prefix's later drive commands (for the swept check)
     step_s: float = 0.1  # how long each queued command is held
 

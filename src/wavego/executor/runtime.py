@@ -253,9 +253,11 @@ class Runtime:
         gamma = GateOutcome()
         if self.config.interruption:
             queue = _queued_drives(p) if self.config.clearance.prefix_lookahead else ()
-            inp = CheckInput(drive, p.previous, (timing.ticks_per_step - p.ticks) * timing.tick,
-                             p.ticks * timing.tick, step.offset, p.prediction, self._tasks.state,
-                             queue, timing.ticks_per_step * timing.tick)
+            inp = CheckInput(drive=drive, previous=p.previous,
+                             hold_left=(timing.ticks_per_step - p.ticks) * timing.tick,
+                             held_for=p.ticks * timing.tick, offset=step.offset,
+                             prediction=p.prediction, queue=queue,
+                             step_s=timing.ticks_per_step * timing.tick)
             veto, gamma = self._checks.run(obs, inp, self._tasks.state)
             if veto is not VetoCode.OK:
                 return self._cancel(obs, veto, gamma)

@@ -63,7 +63,7 @@ def _obs_row(o: Observation) -> tuple[np.ndarray, ...]:
 def context_arrays(ctx: PredictionContext, cfg: ModelConfig) -> dict[str, np.ndarray]:
     """Batch-1 numpy inputs, keyed by `ModelInputs` field names."""
     t, h = cfg.steps, cfg.history
-    hist = tuple(getattr(ctx, "history", ()) or ()) or (ctx.observation,)
+    hist = tuple(ctx.history) or (ctx.observation,)
     hist = hist[-t:]
     hist = (hist[0],) * (t - len(hist)) + hist  # repeat the oldest
     side = cfg.image_size
@@ -77,7 +77,7 @@ def context_arrays(ctx: PredictionContext, cfg: ModelConfig) -> dict[str, np.nda
         raise ShapeError("goal_image", ctx.goal_image.shape, f"must be ({side}, {side}, 3)")
     rows = [_obs_row(o) for o in hist]
     rest = (0.0, 0.0, 0.0, hist[0].proprio.body_height)
-    past = [tuple(float(v) for v in a) for a in tuple(getattr(ctx, "past_actions", ()) or ())]
+    past = [tuple(float(v) for v in a) for a in ctx.past_actions]
     past = past[-h:]
     past = [rest] * (h - len(past)) + past
     ids, has = tokenize(ctx.language)

@@ -16,10 +16,12 @@ def add_episode_args(p: argparse.ArgumentParser, n_default: int) -> None:
                    help="read episodes from this JSONL file instead of generating them")
 
 
-def load_episodes(args: argparse.Namespace) -> list[EpisodeSpec]:
+def load_episodes(args: argparse.Namespace, start: int = 0) -> list[EpisodeSpec]:
+    """Episodes ``start`` … ``start + n - 1`` of ``--episodes`` (all from ``start`` when n is
+    0; fewer when the file is shorter) or of the generated suite."""
     if args.episodes is not None:
         episodes = read_episodes(args.episodes)
-        return episodes[: args.n] if args.n else episodes
+        return episodes[start: start + args.n] if args.n else episodes[start:]
     if args.n < 1:
         raise SystemExit(f"--n must be >= 1, got {args.n}")
-    return make_suite(args.suite, args.n, args.seed)
+    return make_suite(args.suite, start + args.n, args.seed)[start:]

@@ -12,47 +12,75 @@ from __future__ import annotations
 import importlib
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 
-# verb path -> module implementing it (imported lazily so `wavego --help` stays fast)
-VERBS: dict[tuple[str, ...], str] = {
-    ("demo",): "wavego.cli.demo",
-    ("sim", "expert"): "wavego.cli.sim_expert",
-    ("sim", "show"): "wavego.cli.sim_show",
-    ("episodes",): "wavego.cli.episodes",  # its own verbs: make, show
-    ("run",): "wavego.cli.run",
-    ("train",): "wavego.cli.train",
-    ("probe", "motion-token"): "wavego.cli.probe",
-    ("collect",): "wavego.cli.collect",
-    ("reasoner", "check"): "wavego.cli.reasoner",
-    ("goal-head", "train"): "wavego.cli.goal_head",
-    ("risk", "collect"): "wavego.cli.risk",
-    ("calibrate",): "wavego.cli.calibrate",
-    ("evaluate",): "wavego.cli.evaluate",
-    ("reproduce",): "wavego.cli.reproduce",
-    ("faults",): "wavego.cli.faults",
-}
 
-USAGE = """usage: wavego <verb> [options]
+@dataclass(frozen=True)
+class Verb:
+    """One line of ``wavego --help``: the words typed, the module that implements them, and
+    what it does. ``route``: the leading words that pick the module (default: all of them);
+    the module parses the rest (``episodes make`` and ``episodes show`` share one module)."""
 
-verbs:
-  (none)          the main job: the quick reproduction (same as `wavego reproduce --quick`)
-  demo            the same, with options (see `wavego demo --help`)
-  sim expert      run the privileged expert on a suite and print SR, SPL, collisions/100 m
-  sim show        draw a top-down map plus RGB, depth and goal-image panels of one episode
-  episodes make   generate a suite of paired episodes as a JSONL file
-  episodes show   check an episode file and print its summary
-  run             one closed-loop episode through the executor (result + audit log)
-  train           train the world–action predictor (or --method a baseline) on collected data
-  probe motion-token  linear probes of the motion token with the shuffled control
-  collect         expert rollouts with noisy execution into resumable predictor shards
-  reasoner check  does a served VLM (--base-url URL) answer in the task-state schema?
-  goal-head train train the terminal-event head (goal cue) and report its calibration
-  risk collect    on-policy rollouts of the learned predictor into resumable risk-label shards
-  calibrate       fit + calibrate the conditional-risk model: artifact and calibration.md
-  evaluate        one method on one suite into a resumable run folder (metrics with CIs)
-  reproduce       every table, probe and claim of the paper into one report (--quick: ~10 min)
-  faults          fault-injection matrix: unsafe dispatches, time to zero velocity, lost records
-"""
+    words: str
+    module: str
+    summary: str
+    route: str | None = None
+
+    @property
+    def key(self) -> tuple[str, ...]:
+        return tuple((self.route or self.words).split())
+
+
+# the one list of verbs: the dispatch table and the help text are both derived from it
+# (modules imported lazily, so `wavego --help` stays fast)
+VERB_LIST: tuple[Verb, ...] = (
+    Verb("demo", "wavego.cli.demo",
+         "a short expert demo on `id`: its measures and a top-down picture (see --help)"),
+    Verb("sim expert", "wavego.cli.sim_expert",
+         "run the privileged expert on a suite and print SR, SPL, collisions/100 m"),
+    Verb("sim show", "wavego.cli.sim_show",
+         "draw a top-down map plus RGB, depth and goal-image panels of one episode"),
+    Verb("episodes make", "wavego.cli.episodes",
+         "generate a suite of paired episodes as a JSONL file", route="episodes"),
+    Verb("episodes show", "wavego.cli.episodes",
+         "check an episode file and print its summary", route="episodes"),
+    Verb("run", "wavego.cli.run",
+         "one closed-loop episode through the executor (result + audit log)"),
+    Verb("train", "wavego.cli.train",
+         "train the world–action predictor (or --method a baseline) on collected data"),
+    Verb("probe motion-token", "wavego.cli.probe",
+         "linear probes of the motion token with the shuffled control"),
+    Verb("collect", "wavego.cli.collect",
+         "expert rollouts with noisy execution into resumable predictor shards"),
+    Verb("reasoner check", "wavego.cli.reasoner",
+         "does a served VLM (--base-url URL) answer in the task-state schema?"),
+    Verb("goal-head train", "wavego.cli.goal_head",
+         "train the terminal-event head (goal cue) and report its calibration"),
+    Verb("risk collect", "wavego.cli.risk",
+         "on-policy rollouts of the learned predictor into resumable risk-label shards"),
+    Verb("calibrate", "wavego.cli.calibrate",
+         "fit + calibrate the conditional-risk model: artifact and calibration.md"),
+    Verb("evaluate", "wavego.cli.evaluate",
+         "one method on one suite into a resumable run folder (metrics with CIs)"),
+    Verb("reproduce", "wavego.cli.reproduce",
+         "every table, probe and claim of the paper into one report (--quick: ~2 min)"),
+    Verb("faults", "wavego.cli.faults",
+         "fault-injection matrix: unsafe dispatches, time to zero velocity, lost records"),
+)
+DEFAULT_ARGS = ("reproduce", "--quick")  # what a bare `wavego` runs: the main job
+
+VERBS: dict[tuple[str, ...], str] = {v.key: v.module for v in VERB_LIST}
+
+
+def usage() -> str:
+    """``wavego --help``, from `VERB_LIST`."""
+    lines = [f"  {'(none)':<15} the main job: the quick reproduction "
+             f"(same as `wavego {' '.join(DEFAULT_ARGS)}`)"]
+    lines += [f"  {v.words:<15} {v.summary}" for v in VERB_LIST]
+    return "usage: wavego <verb> [options]\n\nverbs:\n" + "\n".join(lines) + "\n"
+
+
+USAGE = usage()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -61,7 +89,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(USAGE)
         return 0
     if not args:
-        args = ["reproduce", "--quick"]
+        args = list(DEFAULT_ARGS)
     for n in (2, 1):
         key = tuple(args[:n])
         if key in VERBS:

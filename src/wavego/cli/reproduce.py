@@ -1,6 +1,6 @@
 """Reproduce every table and probe of the paper's evaluation into one report folder.
 
-    wavego reproduce --quick --out runs/reproduce-quick       # about 10 minutes on 2 cores
+    wavego reproduce --quick --out runs/reproduce-quick       # about 2 minutes on 2 idle cores
     wavego reproduce --out runs/reproduce --docs docs/REPRODUCTION.md
 
 Writes report.md (tables with 95 % intervals, each claim of BENCHMARK.md judged), episodes.csv,

@@ -24,6 +24,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from wavego import paths
 from wavego._atomic import write_text
 from wavego.assembly import ABLATIONS, EVAL_SUITES, MAIN_METHODS, METHODS
 from wavego.eval.metrics import aggregate
@@ -448,7 +449,7 @@ def write_report(res: Results, out_dir: str | Path, header: str = "",
     md += _long_md(res.long_episode) + _stopping_md(res) + ["## Calibration report", ""]
     md += [f"See [{res.calibration}]({res.calibration})." if res.calibration else
            "Missing: no calibration report found (it comes from `wavego calibrate`, "
-           "checkpoints/risk/calibration.md); without the risk artifact the `risk` selector "
+           f"{paths.RISK}/calibration.md); without the risk artifact the `risk` selector "
            "runs on the runner's hand-set heuristic risk estimator.", ""]
     md += ["## The claims of BENCHMARK.md", ""]
     md += [f"{c.number}. **{c.verdict}** — {c.text}  \n   {c.evidence}" for c in claims]

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from wavego import paths
 from wavego._atomic import sha256_file, write_json, write_text
 from wavego.assembly import ABLATIONS, EVAL_SUITES, MAIN_METHODS, method_config
 from wavego.errors import ConfigError
@@ -75,8 +76,8 @@ def plan() -> list[tuple[str, str]]:
 
 
 def find_calibration(root: str | Path = ".") -> Path | None:
-    base = Path(root) / "checkpoints"
-    first = base / "risk" / "calibration.md"
+    base = Path(root) / paths.CHECKPOINTS
+    first = Path(root) / paths.RISK / "calibration.md"
     if first.is_file():
         return first
     found = sorted(base.glob("*/calibration.md")) if base.is_dir() else []

@@ -25,11 +25,12 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from wavego import paths
 from wavego._atomic import sha256_file, write_json, write_text
+from wavego.assembly import ABLATIONS, EVAL_SUITES, MAIN_METHODS, method_config
 from wavego.errors import ConfigError
 from wavego.eval.harness import PreparedRun, finish, prepare, run_prepared
 from wavego.eval.long_episode import make_legs, run_long_episode
-from wavego.eval.methods import ABLATIONS, EVAL_SUITES, MAIN_METHODS, method_config
 from wavego.eval.report import Results, write_report
 from wavego.eval.runs import StaleRunError, git_commit
 from wavego.eval.stopping import cancellation_probes, settling_trials, summarize_cancellation
@@ -75,8 +76,8 @@ def plan() -> list[tuple[str, str]]:
 
 
 def find_calibration(root: str | Path = ".") -> Path | None:
-    base = Path(root) / "checkpoints"
-    first = base / "risk" / "calibration.md"
+    base = Path(root) / paths.CHECKPOINTS
+    first = Path(root) / paths.RISK / "calibration.md"
     if first.is_file():
         return first
     found = sorted(base.glob("*/calibration.md")) if base.is_dir() else []

@@ -16,9 +16,9 @@ from wavego._atomic import sha256_file
 from wavego.errors import RouteRecordingFailed
 from wavego.robot_spec import Mode
 from wavego.route import Route, RouteConfig
-from wavego.route.cache import RouteCache, RouteCacheWarning, route_key
-from wavego.route.record import record_route, route_seed
 from wavego.sim.episodes import EpisodeSpec, make_suite, read_episodes, write_episodes
+from wavego.teach.cache import RouteCache, RouteCacheWarning, route_key
+from wavego.teach.record import record_route, route_seed
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,7 @@
     wavego route make --episodes episodes/id.jsonl --cache cache/routes
     wavego route show --suite id --episode 0 --out docs/route.png
 
-``make`` records every missing route (the noisy expert without movers, `wavego.route.record`)
+``make`` records every missing route (the noisy expert without movers, `wavego.teach.record`)
 into the cache and prints the count, the mean nodes and length per route, the odometry drift
 at the goal and the time; cached routes are reused. ``show`` draws one route: the map with
 its nodes (true and odometric) and a strip of node images ending with the goal image.
@@ -23,8 +23,8 @@ from tqdm import tqdm
 
 from wavego.cli._common import add_episode_args, load_episodes
 from wavego.errors import WaveGoError
-from wavego.route.cache import DEFAULT_FOLDER, RouteCache
 from wavego.route.memory import Route, RouteConfig
+from wavego.teach.cache import DEFAULT_FOLDER, RouteCache
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -81,7 +81,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"error: --episode {args.episode} outside [0, {len(episodes)})",
                   file=sys.stderr)
             return 2
-        from wavego.route.figure import route_figure  # matplotlib only here
+        from wavego.teach.figure import route_figure  # matplotlib only here
 
         ep = episodes[args.episode]
         out = route_figure(args.out, ep, cache.get(ep))

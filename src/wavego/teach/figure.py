@@ -14,9 +14,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from wavego.route.memory import Route
-from wavego.route.record import compose
 from wavego.sim.episodes import EpisodeSpec
 from wavego.sim.figure import MODE_COLOURS, draw_map
+from wavego.teach.record import compose
 
 
 def strip_indices(n: int, k: int) -> list[int]:

@@ -3,7 +3,7 @@
 Routes are part of the episode data but not of the episode files: an episodes file written
 before route memory, or a suite drawn with a seed never used before, must work in the route
 setting. So a route is recorded when it is missing, deterministically from the episode
-(`wavego.route.record`), and cached under a key that names everything its content depends
+(`wavego.teach.record`), and cached under a key that names everything its content depends
 on: the sha256 of the episode's static fields (canonical JSON), the `RouteConfig`, the
 simulator configuration and `FORMAT_VERSION`. A changed config is a new key, never a stale
 hit.
@@ -30,9 +30,9 @@ from safetensors.numpy import save as st_save
 
 from wavego._atomic import sha256_file, write_bytes, write_json
 from wavego.route.memory import DEFAULT_ROUTE, FORMAT_VERSION, Route, RouteConfig, RouteStats
-from wavego.route.record import canonical_json, record_route, route_basis
 from wavego.sim.config import SimConfig
 from wavego.sim.episodes import EpisodeSpec
+from wavego.teach.record import canonical_json, record_route, route_basis
 
 DEFAULT_FOLDER = Path("cache") / "routes"  # under the working directory (git-ignored)
 _ARRAYS = ("rgb", "depth", "poses", "true_poses", "modes")

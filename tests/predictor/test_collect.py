@@ -17,7 +17,6 @@ import pytest
 from wavego.cli.main import main as cli_main
 from wavego.errors import ConfigError
 from wavego.predictor.collect import CollectConfig, collect
-from wavego.predictor.noise import NoiseConfig
 from wavego.predictor.record import RecordConfig, record_episode
 from wavego.predictor.shards import (
     EVENT_INSTABILITY,
@@ -28,6 +27,7 @@ from wavego.predictor.shards import (
     shard_name,
 )
 from wavego.robot_spec import DEFAULT_ROBOT
+from wavego.sim.noise import NoiseConfig
 
 # tiny and eventful: every episode noisy, one premature mode event early on
 NOISE = NoiseConfig(premature_prob=1.0, premature_window=(5, 12), clean_episode_prob=0.0)

@@ -17,12 +17,12 @@ from wavego.predictor.collect import CollectConfig, collect
 from wavego.predictor.dagger import PolicyConfig
 from wavego.predictor.dataset import ShardDataset
 from wavego.predictor.model import build_model
-from wavego.predictor.noise import PERTURB_POLICY, NoiseConfig
 from wavego.predictor.record import RecordConfig, record_episode
 from wavego.predictor.synthetic import SyntheticDataset
 from wavego.predictor.train import fresh_state, init_from, train
 from wavego.sim.env import ImageNavEnv
 from wavego.sim.episodes import make_suite
+from wavego.sim.noise import PERTURB_POLICY, NoiseConfig
 
 SPEC = make_suite("train", 1, 3)[0]
 

@@ -13,10 +13,10 @@ from wavego.predictor.batch import ACTION_DIM, HISTORY, LANG_LEN, TASK_DIM, Batc
 from wavego.predictor.collect import CollectConfig, collect
 from wavego.predictor.dataset import ShardDataset
 from wavego.predictor.language import LanguageConfig, detokenize
-from wavego.predictor.noise import NoiseConfig
 from wavego.predictor.record import RecordConfig
 from wavego.predictor.shards import ShardError, read_index
 from wavego.predictor.tags import TAGS, StratConfig, Tag
+from wavego.sim.noise import NoiseConfig
 from wavego.types import HORIZON
 
 CFG = CollectConfig(split="train", episodes=4, seed=3, episodes_per_shard=2,

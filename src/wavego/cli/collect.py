@@ -24,9 +24,9 @@ from wavego.errors import WaveGoError
 from wavego.predictor.collect import CollectConfig, collect
 from wavego.predictor.dagger import PolicyConfig
 from wavego.predictor.language import LanguageConfig
-from wavego.predictor.noise import NoiseConfig
 from wavego.predictor.record import RecordConfig
 from wavego.sim.episodes import SUITES
+from wavego.sim.noise import NoiseConfig
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -29,7 +29,6 @@ from tqdm import tqdm
 
 from wavego._atomic import sha256_file
 from wavego.errors import ConfigError
-from wavego.predictor.noise import PERTURB_POLICY
 from wavego.predictor.record import RecordConfig, pack_records, record_episode
 from wavego.predictor.shards import (
     EVENTS,
@@ -51,6 +50,7 @@ from wavego.predictor.shards import (
 from wavego.predictor.tags import TAGS
 from wavego.sim.env import ImageNavEnv
 from wavego.sim.episodes import SUITES, EpisodeSpec, make_suite
+from wavego.sim.noise import PERTURB_POLICY
 
 
 @dataclass(frozen=True)

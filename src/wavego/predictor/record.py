@@ -6,7 +6,7 @@ At each command step t the recorder
    exactly as the runtime would see it;
 2. asks the privileged expert for its clean action — the *label* (drive, posture = the label
    mode's nominal height, mode, done);
-3. executes a perturbed command (`wavego.predictor.noise`), sometimes with a deliberately
+3. executes a perturbed command (`wavego.sim.noise`), sometimes with a deliberately
    premature mode event, and records the failure cause the step produced (tally deltas);
 4. tags the step from the world's ground truth (`wavego.predictor.tags`; tagging only).
 
@@ -25,15 +25,6 @@ from wavego.executor.protocols import ReasonerContext
 from wavego.predictor.batch import encode_task_state
 from wavego.predictor.dagger import PolicyConfig, PolicyDriver
 from wavego.predictor.language import LanguageConfig, instruction_for, tokenize
-from wavego.predictor.noise import (
-    DEFAULT_NOISE,
-    PERTURB_HOLD,
-    PERTURB_POLICY,
-    PERTURB_PREMATURE,
-    CommandNoise,
-    NoiseConfig,
-    PrematureEvent,
-)
 from wavego.predictor.shards import EVENT_HEAD_STRIKE, EVENT_INSTABILITY, EVENT_NONE, NO_MODE
 from wavego.predictor.tags import Sight, SightProbe, Tag, onset_bits
 from wavego.reasoner import BuiltinReasoner
@@ -42,6 +33,15 @@ from wavego.robot_spec import Mode
 from wavego.sim.env import MODE_EVENTS, ImageNavEnv
 from wavego.sim.episodes import EpisodeSpec
 from wavego.sim.expert import Expert, ExpertAction, Phase
+from wavego.sim.noise import (
+    DEFAULT_NOISE,
+    PERTURB_HOLD,
+    PERTURB_POLICY,
+    PERTURB_PREMATURE,
+    CommandNoise,
+    NoiseConfig,
+    PrematureEvent,
+)
 from wavego.sim.plant import SimPlant
 from wavego.sim.scene import Kind
 from wavego.sim.world import World

@@ -66,7 +66,7 @@ SCHEMA: dict[str, tuple[str, tuple[int | str, ...]]] = {
     "step.event": ("int8", ()),  # EVENT_* caused by this step's execution
     "step.collided": ("uint8", ()),  # a new collision during this step
     "step.onsets": ("uint8", ()),  # raw `wavego.predictor.tags.Tag` onset bits
-    "step.perturb": ("uint8", ()),  # `wavego.predictor.noise.PERTURB_*`
+    "step.perturb": ("uint8", ()),  # `wavego.sim.noise.PERTURB_*`
     "step.phase": ("uint8", ()),  # expert phase: 0 drive, 1 switch, 2 terminal
     "step.yielding": ("uint8", ()),
     "episode.goal_rgb": ("uint8", (S, S, 3)),

@@ -2,7 +2,8 @@
 
 The route itself and localisation on it (`wavego.route`) need numpy alone, so they run on a
 robot computer; recording one needs the simulator and the noisy expert, so it lives here,
-above `wavego.sim` and `wavego.predictor`. `RouteCache` makes routes on demand and keeps them.
+above `wavego.sim` and below `wavego.predictor` (whose training data carries the route).
+`RouteCache` makes routes on demand and keeps them.
 """
 
 from wavego.teach.cache import RouteCache, RouteCacheWarning

@@ -2,7 +2,7 @@
 
 Not the evaluated run: the privileged expert (`wavego.sim.expert.Expert`) drives the episode's
 scene *without its movers* from the episode's start to its goal, with mild executed-command
-noise (`wavego.predictor.noise`, OU only, no bursts or premature events), so the traversal is
+noise (`wavego.sim.noise`, OU only, no bursts or premature events), so the traversal is
 a plausible teach run, not the planner's path. Its own odometry (its own drift draw) gives
 the node poses, exactly what a robot that taught the route would have stored.
 
@@ -35,13 +35,13 @@ import numpy as np
 
 from wavego._angles import wrap
 from wavego.errors import RouteRecordingFailed
-from wavego.predictor.noise import CommandNoise, NoiseConfig
 from wavego.robot_spec import Mode
 from wavego.route.memory import DEFAULT_ROUTE, Route, RouteConfig, RouteStats
 from wavego.sim.config import SimConfig
 from wavego.sim.env import ImageNavEnv
 from wavego.sim.episodes import EpisodeSpec
 from wavego.sim.expert import Expert, Phase
+from wavego.sim.noise import CommandNoise, NoiseConfig
 from wavego.sim.odometry import in_frame
 from wavego.sim.rollout import to_env_action
 from wavego.sim.world import World

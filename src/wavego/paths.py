@@ -12,6 +12,7 @@ CHECKPOINTS = "checkpoints"
 PREDICTOR = f"{CHECKPOINTS}/predictor"  # the learned joint world–action predictor
 GOAL_HEAD = f"{CHECKPOINTS}/goal_head"  # its terminal-event head (the goal cue)
 RISK = f"{CHECKPOINTS}/risk"  # the calibrated conditional-risk model (`wavego calibrate`)
+ROUTES = "cache/routes"  # recorded prior traversals (route memory), made on demand (git-ignored)
 
 
 def method_checkpoint(name: str) -> str:

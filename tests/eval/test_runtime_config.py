@@ -17,6 +17,7 @@ import pytest
 from wavego.assembly import RunConfig
 from wavego.eval import closed_loop
 from wavego.executor import (
+    BackoffConfig,
     ClearanceConfig,
     FreshnessConfig,
     GateConfig,
@@ -37,6 +38,7 @@ def _caller_runtime() -> RuntimeConfig:
                          freshness=FreshnessConfig(max_lidar_age=0.11),
                          clearance=ClearanceConfig(margin=0.06),
                          residual=ResidualConfig(grace=0.08), gate=GateConfig(clearance=0.06),
+                         backoff=BackoffConfig(speed=0.08),
                          candidates=(4, 16), interruption=False, terminal_mode=Mode.WALK,
                          history=3)
 

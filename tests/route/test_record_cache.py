@@ -113,9 +113,9 @@ def test_episode_file_from_before_routes_and_a_new_seed_work(tmp_path: Path) -> 
 def test_unreachable_goal_raises_a_typed_error_naming_the_episode(
         episode: EpisodeSpec) -> None:
     # 2 s is too short for any attempt to reach a goal 3.5 m away
-    bad = dataclasses.replace(episode, id="id-bad", timeout_s=2.0)
+    bad = dataclasses.replace(episode, id="id-bad")
     with pytest.raises(RouteRecordingFailed, match="id-bad") as info:
-        record_route(bad, RouteConfig(attempts=1))
+        record_route(bad, RouteConfig(attempts=1, timeout_s=2.0))
     assert info.value.episode_id == "id-bad"
 
 

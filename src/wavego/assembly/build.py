@@ -18,7 +18,7 @@ from pathlib import Path
 from wavego import paths
 from wavego._atomic import sha256_file
 from wavego.assembly.cache import cached
-from wavego.assembly.config import FALLBACK_THRESHOLDS, PREDICTORS, SELECTORS, RunConfig
+from wavego.assembly.config import FALLBACK_THRESHOLDS, PREDICTORS, SELECTORS, RunConfig, Setting
 from wavego.baselines.registry import baseline_names, get_baseline
 from wavego.errors import ConfigError
 from wavego.executor import EntropyK, FixedK, HeuristicRiskEstimator, PrefixSelector, UncertaintyK
@@ -27,9 +27,11 @@ from wavego.executor.selectors import RiskBudgetK
 from wavego.reasoner import BuiltinReasoner
 from wavego.reasoner.vlm import VLMConfig, VLMReasoner
 from wavego.risk.artifact import CalibratedRiskEstimator, RiskArtifact, load_risk_artifact
+from wavego.route.tracker import LiveRoute, RouteTracker
 from wavego.sim.episodes import EpisodeSpec
 from wavego.sim.reference_predictor import ReferencePredictor
 from wavego.sim.world import World
+from wavego.teach.cache import RouteCache
 
 
 def risk_artifact_for(config: RunConfig) -> RiskArtifact | None:
@@ -82,11 +84,22 @@ def make_selector(config: RunConfig) -> PrefixSelector:
     raise ConfigError("selector", name, f"must be one of {SELECTORS}")
 
 
-def make_reasoner(config: RunConfig) -> Reasoner:
-    """The task-state reasoner ``config`` names (a fresh one per episode)."""
+def make_reasoner(config: RunConfig, route: LiveRoute | None = None) -> Reasoner:
+    """The task-state reasoner ``config`` names (a fresh one per episode); in the route
+    setting it localises on ``route`` and carries the next node in c_t."""
     if config.reasoner_backend == "vlm":
-        return VLMReasoner.from_env(config.vlm or VLMConfig())
-    return BuiltinReasoner(config.reasoner)
+        return VLMReasoner.from_env(config.vlm or VLMConfig(), route=route)
+    return BuiltinReasoner(config.reasoner, route=route)
+
+
+def make_route(config: RunConfig, episode: EpisodeSpec, world: World) -> LiveRoute | None:
+    """The episode's route memory, localised on from ``world``'s drifting odometry (route
+    setting; recorded once by a teach run and cached under ``config.route_cache``), or None
+    in the image setting."""
+    if config.setting is Setting.IMAGE:
+        return None
+    route = RouteCache(config.route_cache).get(episode)
+    return LiveRoute(RouteTracker(route), world.odometry)
 
 
 def make_predictor(config: RunConfig, world: World, episode: EpisodeSpec) -> Predictor:

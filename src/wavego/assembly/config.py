@@ -26,6 +26,17 @@ SELECTORS: tuple[str, ...] = ("fixed4", "fixed8", "fixed16", "entropy", "uncerta
 FALLBACK_THRESHOLDS = {"delta": 0.2, "entropy_threshold": 1.0, "uncertainty_threshold": 0.15}
 
 
+class Setting(StrEnum):
+    """What the robot is given besides its goal image (shared/DESIGN.md, "Settings").
+
+    ``route`` (default): a prior traversal of the scene (`wavego.teach`), localised on from
+    the robot's drifting odometry; the task state carries the next node. ``image``: the goal
+    image alone, reported as it is."""
+
+    ROUTE = "route"
+    IMAGE = "image"
+
+
 class Invalidation(StrEnum):
     """What the evaluator counts as invalidating pending commands (`wavego.eval.reaction`):
     a run's setting, so it lives with the run's config."""
@@ -72,6 +83,9 @@ class RunConfig:
     # the calibrated risk model (`wavego calibrate`); used by selector "risk" when it was
     # calibrated for this predictor checkpoint, else the untrained heuristic (None: always)
     risk_artifact: str | None = paths.RISK
+    # route memory (default) or the goal image alone; where recorded routes are cached
+    setting: Setting = Setting.ROUTE
+    route_cache: str = paths.ROUTES
 
     def __post_init__(self) -> None:
         if self.predictor not in PREDICTORS:
@@ -83,3 +97,9 @@ class RunConfig:
                               f"must be one of {REASONERS}")
         if not isinstance(self.invalidation, Invalidation):
             object.__setattr__(self, "invalidation", Invalidation(self.invalidation))
+        if not isinstance(self.setting, Setting):
+            try:
+                object.__setattr__(self, "setting", Setting(self.setting))
+            except ValueError:
+                raise ConfigError("setting", self.setting,
+                                  f"must be one of {[s.value for s in Setting]}") from None

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from wavego import paths
-from wavego.assembly.config import PREDICTORS, SELECTORS, RunConfig
+from wavego.assembly.config import PREDICTORS, SELECTORS, RunConfig, Setting
 from wavego.baselines.registry import baseline_names, baselines
 from wavego.baselines.spec import BaselineSpec
 from wavego.errors import ConfigError
@@ -93,8 +93,10 @@ def get_method(name: str) -> Method:
     return METHODS[name]
 
 
-def method_config(name: str, root: str | Path = ".", seed: int = 0) -> RunConfig:
-    """The `RunConfig` of method ``name``; checkpoints are resolved under ``root``.
+def method_config(name: str, root: str | Path = ".", seed: int = 0,
+                  setting: Setting | str = Setting.ROUTE) -> RunConfig:
+    """The `RunConfig` of method ``name`` in ``setting``; checkpoints (and the route cache)
+    are resolved under ``root``.
 
     Raises `ConfigError` (field ``checkpoint`` or ``predictor``) when the method cannot run
     here: the message names the command that makes what is missing."""
@@ -104,9 +106,11 @@ def method_config(name: str, root: str | Path = ".", seed: int = 0) -> RunConfig
                           f"not available in this build (known: {PREDICTORS}); "
                           f"it comes with its checkpoint: {m.train_hint}")
     base = Path(root)
+    mode, routes = Setting(setting), str(base / paths.ROUTES)
     if m.checkpoint is None:
         return RunConfig(predictor=m.predictor, selector=m.selector,
-                         interruption=m.interruption, seed=seed, goal_head=None)
+                         interruption=m.interruption, seed=seed, goal_head=None,
+                         setting=mode, route_cache=routes)
     ckpt = base / m.checkpoint
     if not (ckpt / "manifest.json").is_file():
         raise ConfigError("checkpoint", str(ckpt),
@@ -117,7 +121,8 @@ def method_config(name: str, root: str | Path = ".", seed: int = 0) -> RunConfig
     # runner falls back to its heuristic where it is absent or was made for another model
     return RunConfig(predictor=m.predictor, selector=m.selector,
                      interruption=m.interruption, seed=seed, checkpoint=str(ckpt),
-                     goal_head=goal_head, risk_artifact=str(base / paths.RISK))
+                     goal_head=goal_head, risk_artifact=str(base / paths.RISK),
+                     setting=mode, route_cache=routes)
 
 
 def availability(root: str | Path = ".") -> dict[str, str | None]:

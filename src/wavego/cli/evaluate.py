@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from wavego._atomic import sha256_file
-from wavego.assembly import EVAL_SUITES, METHODS
+from wavego.assembly import EVAL_SUITES, METHODS, Setting
 from wavego.errors import ConfigError
 from wavego.eval.backends import BACKENDS
 from wavego.eval.harness import evaluate
@@ -40,6 +40,8 @@ def main(argv: Sequence[str]) -> int:
                    help="cap each episode's timeout (smoke runs)")
     p.add_argument("--seed", type=int, default=0, help="env reset seed (sensor noise)")
     p.add_argument("--n-boot", type=int, default=1000, help="bootstrap resamples")
+    p.add_argument("--setting", default="route", choices=[s.value for s in Setting],
+                   help="route memory (default) or the goal image alone")
     args = p.parse_args(list(argv))
     if args.n < 1:
         p.error(f"--n must be >= 1, got {args.n}")
@@ -51,7 +53,8 @@ def main(argv: Sequence[str]) -> int:
     try:
         rows = evaluate(args.method, episodes, args.out, workers=args.workers,
                         backend=args.backend, address=args.address, seed=args.seed,
-                        max_sim_s=args.max_sim_s, episodes_sha256=sha, n_boot=args.n_boot)
+                        max_sim_s=args.max_sim_s, episodes_sha256=sha, n_boot=args.n_boot,
+                        setting=args.setting)
     except ConfigError as err:
         print(f"wavego evaluate: {err}")
         return 2

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from wavego import paths
-from wavego.assembly import PREDICTORS, REASONERS, SELECTORS, RunConfig
+from wavego.assembly import PREDICTORS, REASONERS, SELECTORS, RunConfig, Setting
 from wavego.cli._common import add_episode_args, load_episodes
 from wavego.eval.closed_loop import EpisodeResult, run_episode
 from wavego.eval.metrics import aggregate, episode_row
@@ -45,6 +45,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="terminal-event head giving the learned rollouts a goal cue "
                         "('none': no cue)")
     p.add_argument("--out", type=Path, default=Path("runs/latest"), help="output folder")
+    p.add_argument("--setting", default="route", choices=[s.value for s in Setting],
+                   help="route memory: a prior traversal gives the next subgoal (default); "
+                   "image: the goal image alone")
     return p
 
 
@@ -54,7 +57,8 @@ def _config(args: argparse.Namespace) -> RunConfig:
     return RunConfig(predictor=args.predictor, selector=args.selector, delta=args.delta,
                      interruption=not args.no_interrupt, reasoner_backend=args.reasoner,
                      vlm=vlm, checkpoint=args.checkpoint,
-                     goal_head=None if args.goal_head == "none" else args.goal_head)
+                     goal_head=None if args.goal_head == "none" else args.goal_head,
+                     setting=Setting(args.setting))
 
 
 def _print_episode(r: EpisodeResult, out: Path) -> None:

@@ -43,6 +43,7 @@ class Task:
     root: str = "."  # where checkpoints/ is
     seed: int = 0
     max_sim_s: float | None = None  # cap the episode's timeout (smoke runs, tests)
+    setting: str = "route"  # `wavego.assembly.Setting`: route memory or the goal image alone
 
     def __post_init__(self) -> None:
         if self.max_sim_s is not None and not self.max_sim_s > 0:
@@ -58,7 +59,7 @@ def run_task(task: Task) -> dict[str, Any]:
     spec = spec_from_dict(task.episode)
     if task.max_sim_s is not None and task.max_sim_s < spec.timeout_s:
         spec = dataclasses.replace(spec, timeout_s=float(task.max_sim_s))
-    config = method_config(task.method, task.root, task.seed)
+    config = method_config(task.method, task.root, task.seed, task.setting)
     out = Path(task.out_dir)
     result = run_episode(spec, config, out)
     return episode_row(result.to_dict(), out / "audit.jsonl", task.method)

@@ -30,6 +30,7 @@ from wavego.assembly import (
     make_predictor,
     make_reasoner,
     make_risk_estimator,
+    make_route,
     make_selector,
     resolved_threshold,
     risk_artifact_for,
@@ -114,12 +115,15 @@ def run_episode(episode: EpisodeSpec, config: RunConfig, out_dir: str | Path,
     plant = SimPlant(world, warmup=False)
     inner = make_predictor(config, world, episode)
     rcfg = runtime_config(config, episode)
+    route = make_route(config, episode, world)
+    start = initial_task_state(episode.terminal_mode,
+                               route.start_node() if route is not None else None)
     with JsonlAudit(audit_path) as jsonl:
         klog = CountingAudit(jsonl)
         runtime = Runtime(predictor=inner, risk=make_risk_estimator(config),
                           selector=make_selector(config), goal_image=first["goal_rgb"],
-                          task_state=initial_task_state(episode.terminal_mode),
-                          reasoner=make_reasoner(config), config=rcfg, audit=klog)
+                          task_state=start, reasoner=make_reasoner(config, route),
+                          config=rcfg, audit=klog)
         monitor = ReactionMonitor(world, config.invalidation)
         trace: list[tuple[float, float]] = [world.pose()[:2]]
         done = _loop(env, world, plant, runtime, monitor, episode, trace)
@@ -179,7 +183,7 @@ def _config_dict(config: RunConfig) -> dict[str, Any]:
             "reasoner": asdict(config.reasoner), "reasoner_backend": config.reasoner_backend,
             "checkpoint": config.checkpoint, "goal_head": config.goal_head,
             "vlm": None if config.vlm is None else _jsonable(asdict(config.vlm)),
-            "runtime": _jsonable(asdict(config.runtime))}
+            "runtime": _jsonable(asdict(config.runtime)), "setting": config.setting.value}
 
 
 def _jsonable(value: Any) -> Any:

@@ -40,15 +40,16 @@ class PreparedRun:
 
 def prepare(method: str, episodes: Sequence[EpisodeSpec], out: str | Path, *,
             root: str | Path = ".", seed: int = 0, max_sim_s: float | None = None,
-            episodes_sha256: str | None = None) -> PreparedRun:
-    """Open ``out`` for ``method`` on ``episodes``; raises `ConfigError` if it cannot run."""
+            episodes_sha256: str | None = None, setting: str = "route") -> PreparedRun:
+    """Open ``out`` for ``method`` on ``episodes`` in ``setting``; raises `ConfigError` if
+    it cannot run."""
     if not episodes:
         raise ConfigError("episodes", 0, "need at least one episode")
     suites = {e.suite for e in episodes}
     if len(suites) != 1:
         raise ConfigError("episodes", sorted(suites), "one run folder holds one suite")
     suite = suites.pop()
-    config = method_config(method, root, seed)
+    config = method_config(method, root, seed, setting)
     ids = [e.id for e in episodes]
     if len(set(ids)) != len(ids):
         raise ConfigError("episodes", "ids", "episode ids must be unique")
@@ -58,7 +59,7 @@ def prepare(method: str, episodes: Sequence[EpisodeSpec], out: str | Path, *,
     # absolute paths: a Ray worker need not start in this folder
     base = str(Path(root).resolve())
     tasks = [Task(method, e.to_dict(), str(folder.episode_dir(e.id).resolve()), base, seed,
-                  max_sim_s) for e in episodes if e.id not in done]
+                  max_sim_s, config.setting.value) for e in episodes if e.id not in done]
     return PreparedRun(method, suite, folder, ids, tasks, seed)
 
 
@@ -91,12 +92,12 @@ def evaluate(method: str, episodes: Sequence[EpisodeSpec], out: str | Path, *,
              workers: int | None = None, backend: str = "process", address: str | None = None,
              root: str | Path = ".", seed: int = 0, max_sim_s: float | None = None,
              episodes_sha256: str | None = None, n_boot: int = 1000,
-             progress: bool = True) -> list[dict[str, Any]]:
+             progress: bool = True, setting: str = "route") -> list[dict[str, Any]]:
     """Run ``method`` on ``episodes`` (resuming ``out``); returns the rows in episode order.
 
     Raises `ConfigError` before running anything when the method cannot run here."""
     run = prepare(method, episodes, out, root=root, seed=seed, max_sim_s=max_sim_s,
-                  episodes_sha256=episodes_sha256)
+                  episodes_sha256=episodes_sha256, setting=setting)
     total = len(run.ids)
     with tqdm(total=total, initial=total - len(run.tasks), desc=f"{method}/{run.suite}",
               unit="ep", disable=not progress, dynamic_ncols=True) as bar:

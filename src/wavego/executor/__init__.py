@@ -13,6 +13,7 @@ from wavego.executor.audit import (
 from wavego.executor.checks import CheckInput, RuntimeChecks, velocity_residual
 from wavego.executor.clearance import ClearanceChecker
 from wavego.executor.config import (
+    BackoffConfig,
     ClearanceConfig,
     FreshnessConfig,
     GateConfig,
@@ -49,6 +50,7 @@ __all__ = [
     "AUDIT_VERSION",
     "FACTORS",
     "AuditSink",
+    "BackoffConfig",
     "CheckInput",
     "ClearanceChecker",
     "ClearanceConfig",

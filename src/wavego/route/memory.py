@@ -41,10 +41,14 @@ class RouteConfig:
     noise_scale: float = 0.5  # the expert's executed-command noise, as a share of the
     #                           predictor data's OU noise (no bursts, no premature events)
     attempts: int = 3  # traversals tried (each with its own draw) before giving up
+    # s the teach run may take, whatever the evaluated episode's timeout (a smoke run that
+    # caps it still gets the same route)
+    timeout_s: float = 120.0
 
     def __post_init__(self) -> None:
         _positive("spacing", self.spacing)
         _positive("goal_gap", self.goal_gap)
+        _positive("timeout_s", self.timeout_s)
         if self.goal_gap >= self.spacing:
             raise ConfigError("goal_gap", self.goal_gap,
                               f"must stay below spacing {self.spacing}")
@@ -57,7 +61,8 @@ class RouteConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return {"spacing": self.spacing, "goal_gap": self.goal_gap,
-                "noise_scale": self.noise_scale, "attempts": self.attempts}
+                "noise_scale": self.noise_scale, "attempts": self.attempts,
+                "timeout_s": self.timeout_s}
 
 
 DEFAULT_ROUTE = RouteConfig()

@@ -28,13 +28,14 @@ from typing import Any
 from safetensors.numpy import load as st_load
 from safetensors.numpy import save as st_save
 
+from wavego import paths
 from wavego._atomic import sha256_file, write_bytes, write_json
 from wavego.route.memory import DEFAULT_ROUTE, FORMAT_VERSION, Route, RouteConfig, RouteStats
 from wavego.sim.config import SimConfig
 from wavego.sim.episodes import EpisodeSpec
 from wavego.teach.record import canonical_json, record_route, route_basis
 
-DEFAULT_FOLDER = Path("cache") / "routes"  # under the working directory (git-ignored)
+DEFAULT_FOLDER = Path(paths.ROUTES)  # under the working directory (git-ignored)
 _ARRAYS = ("rgb", "depth", "poses", "true_poses", "modes")
 
 

@@ -52,9 +52,10 @@ _STAMP_EPS = 1e-6
 
 def route_basis(episode: EpisodeSpec) -> dict[str, Any]:
     """The fields a traversal depends on: the episode without its id, suite and movers
-    (recorded without movers, ``id`` and ``dynamic_ood`` episodes on one layout share it)."""
+    (recorded without movers, ``id`` and ``dynamic_ood`` episodes on one layout share it) and
+    without its timeout (the teach run has its own, `RouteConfig.timeout_s`)."""
     d = episode.to_dict()
-    for key in ("id", "suite", "obstacles"):
+    for key in ("id", "suite", "obstacles", "timeout_s"):
         d.pop(key)
     return d
 
@@ -145,7 +146,7 @@ def _traverse(episode: EpisodeSpec, config: RouteConfig, sim_config: SimConfig |
               attempt: int) -> Route | str:
     """One traversal; the route, or why it failed."""
     rng = np.random.default_rng([route_seed(episode), attempt])
-    spec = dataclasses.replace(episode, obstacles=())
+    spec = dataclasses.replace(episode, obstacles=(), timeout_s=config.timeout_s)
     env = ImageNavEnv(config=sim_config)
     obs, _ = env.reset(seed=int(rng.integers(2**31)), options={"episode": spec})
     world = env.world

@@ -2,9 +2,12 @@
 
     wavego episodes make --suite id --n 99 --seed 0 --out episodes/id.jsonl
     wavego episodes show episodes/id.jsonl
+    wavego episodes homing --from id --n 24 --seed 0 --out episodes/homing.jsonl
 
 ``make`` writes a suite as JSONL (byte-identical for the same suite, n and seed) and prints a
-summary; ``show`` reads a file back (validating every line) and prints the same summary.
+summary; ``show`` reads a file back (validating every line) and prints the same summary;
+``homing`` moves each episode of a suite 2–3 m before its goal, goal in view, no movers
+(`wavego.sim.homing`: image homing on its own).
 """
 
 from __future__ import annotations
@@ -66,6 +69,13 @@ def _parser() -> argparse.ArgumentParser:
     make.add_argument("--out", required=True, help="output .jsonl file")
     show = sub.add_parser("show", help="validate an episode file and print its summary")
     show.add_argument("file")
+    home = sub.add_parser("homing", help="the goal-in-view suite: starts 2-3 m before the goal")
+    home.add_argument("--from", dest="source", choices=SUITES, default="id",
+                      help="suite whose committed episodes (episodes/<suite>.jsonl) are moved")
+    home.add_argument("--episodes", default=None, help="source JSONL (default: the suite's)")
+    home.add_argument("--n", type=int, default=24, help="homing episodes to make")
+    home.add_argument("--seed", type=int, default=0)
+    home.add_argument("--out", required=True, help="output .jsonl file")
     return p
 
 
@@ -83,6 +93,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return 2
             t0 = time.perf_counter()
             specs = make_suite(args.suite, args.n, args.seed)
+            write_episodes(args.out, specs)
+            print(f"wrote {args.out} in {time.perf_counter() - t0:.1f} s")
+        elif args.verb == "homing":
+            from wavego.sim.homing import make_homing
+
+            t0 = time.perf_counter()
+            src = read_episodes(args.episodes or f"episodes/{args.source}.jsonl")
+            specs = make_homing(src, args.n, args.seed)
             write_episodes(args.out, specs)
             print(f"wrote {args.out} in {time.perf_counter() - t0:.1f} s")
         else:

@@ -22,10 +22,10 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from wavego.errors import InvalidValue
-from wavego.executor.audit import AuditSink, ExecutionRecord, MemoryAudit, ObsSummary
+from wavego.executor.audit import AuditSink, MemoryAudit
 from wavego.executor.backoff import ClearingPlan, plan_clearing
 from wavego.executor.checks import CheckInput, RuntimeChecks
 from wavego.executor.clearance import ClearanceChecker
@@ -43,13 +43,14 @@ from wavego.executor.protocols import (
     RiskEstimator,
     call_latency,
 )
+from wavego.executor.records import RecordSpec as _RecordSpec
+from wavego.executor.records import build_record
 from wavego.executor.risk import check_step_risk
 from wavego.executor.selectors import PrefixSelector, Selection
 from wavego.executor.task import TaskTracker
 from wavego.executor.validation import PredictorFailure, validate_prediction
 from wavego.robot_spec import DEFAULT_ROBOT, Mode, RobotSpec
 from wavego.types import (
-    F64,
     U8,
     ZERO_DRIVE,
     Command,
@@ -109,23 +110,6 @@ class _Confirm:
     start_mode: Mode
     deadline: float
     seen_active: bool = False
-
-
-@dataclass
-class _RecordSpec:
-    """What one audit record says, before it is stamped with ids and the observation."""
-
-    kind: CommandKind
-    rejected: bool
-    veto: VetoCode
-    command: Command | None = None
-    prediction: Prediction | None = None
-    selection: Selection | None = None
-    offset: int = 0
-    gate: GateOutcome = field(default_factory=GateOutcome)
-    posture: float | None = None
-    mode: Mode | None = None
-    note: str = ""
 
 
 class Runtime:
@@ -468,35 +452,8 @@ class Runtime:
         return cmd
 
     def _write(self, obs: Observation, spec: _RecordSpec) -> None:
-        pred, sel, j = spec.prediction, spec.selection, spec.offset
-        cmd = spec.command
-        a_hat = None if pred is None else _drive_of(pred.action[j])
-        mode = spec.mode if spec.mode is not None else (cmd.mode if cmd else None)
-        posture = spec.posture if spec.posture is not None else (cmd.posture if cmd else None)
-        record = ExecutionRecord(
-            seq=self._ids.next_record(),
-            t=obs.t,
-            rejected=spec.rejected,
-            kind=spec.kind,
-            command_id=cmd.command_id if cmd is not None else -1,
-            prediction_id=pred.prediction_id if pred is not None else -1,
-            offset=j,
-            obs=ObsSummary.of(obs),
-            z_hat=None if pred is None else tuple(float(v) for v in pred.latent[j]),
-            a_hat=a_hat,
-            a_exec=cmd.drive if cmd is not None else ZERO_DRIVE,
-            posture=posture,
-            mode_target=mode.value if mode is not None else None,
-            r_hat=None if sel is None else float(sel.step_risk[j]),
-            prefix_risk=None if sel is None else float(sel.prefix_risk[j]),
-            k_selected=sel.k if sel is not None else 0,
-            selector=sel.selector if sel is not None else self._selector.name,
-            authorized=not spec.rejected,
-            gate=spec.gate,
-            veto=spec.veto,
-            note=spec.note,
-            task_subgoal=self._tasks.state.subgoal.value,
-        )
+        record = build_record(spec, obs, self._ids.next_record(), self._selector.name,
+                              self._tasks.state.subgoal)
         if spec.rejected:
             self.counters.rejections += 1
         else:
@@ -617,10 +574,6 @@ def _queued_drives(p: _Prefix) -> tuple[Drive, ...]:
             break
         out.append(step.drive)
     return tuple(out)
-
-
-def _drive_of(row: F64) -> Drive:
-    return (float(row[0]), float(row[1]), float(row[2]))
 
 
 def drive_plant(runtime: Runtime, plant: Plant, ticks: int) -> Observation:

@@ -3,6 +3,8 @@ the goal evidence counts only at the last node; without a route nothing changes.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from wavego.executor import ReasonerContext
@@ -93,3 +95,22 @@ def test_without_a_route_the_state_has_no_node_and_matches_the_image_goal_reason
         b = _step(explicit, view(value, speed=speed), b, Mode.CROUCH)
         assert a == b and a.next_node is None
     assert "next_node" not in a.to_dict()
+
+
+def test_goal_evidence_counts_within_the_window_even_one_node_short() -> None:
+    # measured: with both odometries drifting, the reference predictor stood 2-4 cm from the
+    # goal while the tracker still said "one node before the last": the cue was ignored
+    route = FakeRoute()
+    r = BuiltinReasoner(route=route)
+    ts = initial_task_state(None, route.fix.node_ref())
+    route.fix = RouteFix(index=6, dx=0.6, dy=0.0, dyaw=0.0, mode=Mode.WHEEL, last=False,
+                         progress=0.9, distance=0.6, remaining=1.1)
+    for _ in range(4):
+        ts = _step(r, view(20, speed=0.2), ts, None, cue=0.95)
+    assert ts.subgoal is Subgoal.STOP
+    far = BuiltinReasoner(route=route)
+    route.fix = dataclasses.replace(route.fix, remaining=4.0)  # a look-alike far from the goal
+    ts = initial_task_state(None, route.fix.node_ref())
+    for _ in range(4):
+        ts = _step(far, view(20, speed=0.2), ts, None, cue=0.95)
+    assert ts.subgoal is Subgoal.EXPLORE

@@ -71,7 +71,11 @@ class ClearanceConfig:
     """Swept-footprint clearance check and the independent emergency stop."""
 
     margin: float = 0.05  # footprint inflation (m) for the swept check
-    braking_decel: float = 2.0  # m/s^2 assumed for the braking margin
+    # m/s^2 assumed for the braking margin: the weakest mode's deceleration of the Go2-W-like
+    # robot (crouch 0.8, walk 1.0, wheel 1.2 m/s^2 in wavego.sim.controller). 2.0 halved the
+    # stopping distance of a 0.55 m/s approach and let the reference predictor brake into walls
+    # (scene_ood oracle: 7.37 -> 4.73 collisions / 100 m, SR 89.9 -> 91.9 %)
+    braking_decel: float = 0.8
     reaction_time: float = 0.04  # s added to the integration horizon
     sample_dt: float = 0.1  # s at most between swept-footprint samples (also <= margin apart)
     estop_distance: float = 0.12  # m from the footprint edge along the direction of motion

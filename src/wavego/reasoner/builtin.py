@@ -16,8 +16,9 @@ Route setting (``route=``, a `wavego.route.tracker.LiveRoute` or anything with i
 ``locate``): the reasoner localises on the route memory at every update (the context has no
 odometry, so it reads it through the route source) and c_t carries the next node
 (`TaskState.next_node`); p is route progress; goal evidence counts only once the next node is
-the route's last (the goal), so a look-alike room on the way cannot stop the robot. Then:
-explore (following the route) → approach as soon as the next node is the last → stop on the
+the route's last (the goal) or less than ``route_goal_window`` of route is left (odometry
+drift), so a look-alike room on the way cannot stop the robot. Then:
+explore (following the route) → approach as soon as the goal is near (as above) → stop on the
 goal evidence as above (the terminal-event head's cue, when the predictor has one) → as
 above. There is no approach → explore: the route, not the view, says where the goal is.
 Without a route the behaviour is exactly the image-goal one.
@@ -60,6 +61,11 @@ class BuiltinReasonerConfig:
     min_evidence: float = 2.0  # s needed before stopping at the goal
     lost_evidence: float = 0.05  # below this while approaching: the goal is lost
     stop_speed: float = 0.05  # m/s: the robot counts as stopped
+    # route setting: m of route left within which goal evidence counts even before the
+    # tracker's next node is the last. The route and the robot each drift 0.3-0.8 m by the
+    # goal (docs/route.md), so a robot standing on the goal can still be "one node short":
+    # the reference predictor stood 2-4 cm from 5 id goals for the whole timeout
+    route_goal_window: float = 1.5
 
     def __post_init__(self) -> None:
         if not 0.0 < self.approach_similarity <= self.goal_similarity <= 1.0:
@@ -68,7 +74,7 @@ class BuiltinReasonerConfig:
                               "need 0 < approach <= goal <= 1")
         if not 0.0 <= self.evidence_decay < 1.0:
             raise ConfigError("evidence_decay", self.evidence_decay, "must lie in [0, 1)")
-        for name in ("min_evidence", "lost_evidence", "stop_speed"):
+        for name in ("min_evidence", "lost_evidence", "stop_speed", "route_goal_window"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(name, value, "must be positive")
@@ -111,12 +117,13 @@ class BuiltinReasoner:
         prev = context.previous
         chain = task_chain(context.terminal_mode)
         subgoal = prev.subgoal if prev.dependencies == chain else Subgoal.EXPLORE
-        sim = self._goal_evidence(context) if fix.last else 0.0
+        near = fix.last or fix.remaining <= cfg.route_goal_window
+        sim = self._goal_evidence(context) if near else 0.0
         if sim >= cfg.approach_similarity:
             evidence = prev.evidence + sim
         else:
             evidence = prev.evidence * cfg.evidence_decay
-        if subgoal is Subgoal.EXPLORE and fix.last:
+        if subgoal is Subgoal.EXPLORE and near:
             subgoal = Subgoal.APPROACH
         elif subgoal is not Subgoal.EXPLORE:
             subgoal = self._advance(subgoal, sim, evidence, context)

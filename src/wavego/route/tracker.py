@@ -69,6 +69,7 @@ class RouteFix:
     last: bool  # the next node is the goal
     progress: float  # route progress in [0, 1]
     distance: float  # to the next node, m
+    remaining: float = math.inf  # m of route left beyond the robot's projection onto it
 
     def node_ref(self) -> NodeRef:
         """The next node as c_t carries it (`wavego.types.TaskState.next_node`)."""
@@ -149,12 +150,12 @@ class RouteTracker:
         nx, ny, nyaw = (float(v) for v in r.poses[i])
         c, s = math.cos(yaw), math.sin(yaw)
         ex, ey = nx - x, ny - y
-        self._progress = max(self._progress, self._reached_arc(pose) / r.length
-                             if r.length > 0 else 1.0)
+        reached = self._reached_arc(pose)
+        self._progress = max(self._progress, reached / r.length if r.length > 0 else 1.0)
         return RouteFix(index=i, dx=c * ex + s * ey, dy=-s * ex + c * ey,
                         dyaw=wrap(nyaw - yaw), mode=r.modes[i], last=i == r.n - 1,
                         progress=min(max(self._progress, 0.0), 1.0),
-                        distance=math.hypot(ex, ey))
+                        distance=math.hypot(ex, ey), remaining=max(r.length - reached, 0.0))
 
     def _reached_arc(self, pose: Pose) -> float:
         """Arc length of the robot's projection onto the stretch into the next node."""

@@ -33,7 +33,7 @@ from wavego.executor.config import RuntimeConfig
 from wavego.executor.counters import Counters
 from wavego.executor.gate import GateOutcome, TransitionGate
 from wavego.executor.ids import IdCounter
-from wavego.executor.prefix import PrefixStep, build_steps, prefix_validity
+from wavego.executor.prefix import PrefixStep, build_steps, fresh, prefix_validity
 from wavego.executor.protocols import (
     Action4,
     Plant,
@@ -151,6 +151,7 @@ class Runtime:
         self._confirm: _Confirm | None = None
         self._clearing: _Clearing | None = None
         self._boxed = 0  # clearance/e-stop cancels in a row with no command step completed
+        self._stale_noted = False  # a stale_sensing hold was recorded since the last request
         self._renew: tuple[float, float] | None = None
         self._configured_at = -math.inf
         self._published: Command | None = None
@@ -479,9 +480,20 @@ class Runtime:
         if self._renew is not None:
             rgbd, lidar = self._renew
             if obs.rgbd_stamp <= rgbd or obs.lidar_stamp <= lidar:
+                self._note_stale(obs)
                 return
             self._renew = None
+        self._stale_noted = False
         self._request(obs)
+
+    def _note_stale(self, obs: Observation) -> None:
+        """Holding for renewed sensing that has gone stale: say so once in the audit log (a
+        robot that stands still must leave a record of why, not only one that is stopped)."""
+        if self._stale_noted or fresh(obs, self.config.freshness):
+            return
+        self._stale_noted = True
+        self._write(obs, _RecordSpec(CommandKind.STOP, True, VetoCode.STALE_SENSING,
+                                     note="holding: sensing stale, awaiting renewal"))
 
     def _request(self, obs: Observation) -> None:
         past = list(self._history)

@@ -24,6 +24,9 @@ from wavego.errors import DtypeError, InvalidValue, MalformedTaskState, NonFinit
 from wavego.robot_spec import DEFAULT_ROBOT, MODES, Mode
 
 HORIZON = 16  # H, the number of predicted steps (paper: "We specify H=16").
+# the order of `Proprio`'s measured fields wherever they travel as a vector (the simulator's
+# observation dict, the predictor's stored frames and its model input): defined once, here
+PROPRIO_FIELDS: tuple[str, ...] = ("vx", "vy", "wz", "body_height", "roll", "pitch")
 
 F64 = NDArray[np.float64]
 F32 = NDArray[np.float32]
@@ -165,6 +168,10 @@ class Proprio:
     @property
     def planar_speed(self) -> float:
         return math.hypot(self.vx, self.vy)
+
+    def vector(self) -> F32:
+        """The measured fields as float32, in `PROPRIO_FIELDS` order."""
+        return np.array([getattr(self, f) for f in PROPRIO_FIELDS], np.float32)
 
     @property
     def tilt(self) -> float:

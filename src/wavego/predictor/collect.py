@@ -29,6 +29,7 @@ from tqdm import tqdm
 
 from wavego._atomic import sha256_file
 from wavego.errors import ConfigError
+from wavego.predictor.batch import NODE_ABSENT, SUBGOALS
 from wavego.predictor.record import RecordConfig, pack_records, record_episode
 from wavego.predictor.shards import (
     EVENTS,
@@ -191,9 +192,14 @@ def _counts(out: Path, entries: list[ShardEntry]) -> dict[str, Any]:
     """Totals over the finished shards (reads the small step/episode tensors back)."""
     events = np.zeros(len(EVENTS), np.int64)
     tags = dict.fromkeys((str(t.name).lower() for t in TAGS), 0)
-    collisions = successes = with_language = aborted = policy_steps = 0
+    collisions = successes = with_language = aborted = policy_steps = with_node = 0
+    subgoals = np.zeros(len(SUBGOALS), np.int64)
     for e in entries:
         ts = read_shard(out / e.file, e.sha256)
+        subgoals += ts["step.task_state"][:, 3: 3 + len(SUBGOALS)].round().astype(
+            np.int64).sum(axis=0)
+        if "step.node" in ts:
+            with_node += int((ts["step.node"][:, NODE_ABSENT] == 0).sum())
         events += np.bincount(ts["step.event"].astype(np.int64), minlength=len(EVENTS))
         for t in TAGS:
             tags[str(t.name).lower()] += int(((ts["step.onsets"] & int(t)) != 0).sum())
@@ -208,7 +214,10 @@ def _counts(out: Path, entries: list[ShardEntry]) -> dict[str, Any]:
             "expert_successes": successes, "expert_aborted": aborted,
             "with_language": with_language,
             "failure_events": {n: int(c) for n, c in zip(EVENTS, events, strict=True)},
-            "collisions": collisions, "onsets": tags, "policy_steps": policy_steps}
+            "collisions": collisions, "onsets": tags, "policy_steps": policy_steps,
+            # c_t's next subgoal over the steps (the run-time reasoner's, see `taskstate`)
+            "subgoals": {str(g): int(c) for g, c in zip(SUBGOALS, subgoals, strict=True)},
+            "steps_with_node": with_node}
 
 
 def collect(out: Path, config: CollectConfig, workers: int = 1, progress: bool = True,

@@ -61,6 +61,13 @@ class ModelConfig:
     # chunk-level mixture of the action head: M whole-chunk Gaussians and their weights (the
     # expert's turn-left-or-right choices are multimodal; one Gaussian averages them to ~0)
     action_modes: int = 1
+    # route memory (issue 15): the next node of c_t as a context token and in the pooled
+    # vector the heads read (False: the architecture of the checkpoints before it, which
+    # then keep loading unchanged; their configs have no such field)
+    node_input: bool = False
+    # the paper's auxiliary "target displacement" head: the next node's and the goal's
+    # true (dx, dy) in the body frame, predicted from the fused context
+    displacement_head: bool = False
     # a_norm = (a - action_offset) / action_scale for (vx, vy, wz, posture)
     action_offset: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.27)
     action_scale: tuple[float, float, float, float] = (1.5, 0.4, 1.5, 0.1)
@@ -76,6 +83,9 @@ class ModelConfig:
             _pos_int(name, getattr(self, name))
         _pos_int("history", self.history, lo=1)
         _pos_int("tracking_dim", self.tracking_dim, lo=0)
+        for name in ("node_input", "displacement_head"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(name, getattr(self, name), "must be true or false")
         for name in ("lidar_max_range", "depth_max", "action_std_min"):
             _pos_float(name, getattr(self, name))
         if not self.conv_channels or any(
@@ -127,6 +137,7 @@ class LossWeights:
     consistency: float = 0.1
     aux: float = 0.2
     variance: float = 0.0  # anti-collapse hinge on the latent's spread (0: off, as trained v1)
+    displacement: float = 0.0  # target displacement (needs `ModelConfig.displacement_head`)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -175,6 +186,9 @@ class TrainConfig:
         if self.ckpt_every % self.log_every:
             raise ConfigError("ckpt_every", self.ckpt_every,
                               f"must be a multiple of log_every={self.log_every} (exact resume)")
+        if self.loss.displacement > 0 and not self.model.displacement_head:
+            raise ConfigError("loss.displacement", self.loss.displacement,
+                              "needs model.displacement_head = true")
         if self.future_steps > self.model.horizon:
             raise ConfigError("future_steps", self.future_steps,
                               f"must be <= horizon={self.model.horizon}")

@@ -7,9 +7,10 @@ centimetres from a wall, and nothing in the data says what to do there (measured
 distribution: the *learner* executes, the expert is asked what it would do in every state
 the learner reaches, and that answer is the label.
 
-`PolicyDriver` is the executing side of such a collection. Per episode it keeps the
-predictor's history exactly as the runtime does (one observation per command step, the
-command executed over each interval), and every ``chunk`` command steps it draws who
+`PolicyDriver` is the executing side of such a collection. The recorder hands it, each
+command step, the `PredictionContext` the runtime would build (one observation per command
+step, the command executed over each interval, c_t as the runner makes it), and every
+``chunk`` command steps it draws who
 executes the next chunk: the expert (probability ``expert_share``, noise as usual) or the
 learned predictor, whose chunk is then played open loop like a fixed-K prefix. The executor's
 independent emergency stop (`ClearanceChecker.emergency`) is applied to the learner's commands, so
@@ -21,7 +22,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-from collections import deque
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -33,8 +33,7 @@ from wavego.errors import ConfigError
 from wavego.executor.clearance import ClearanceChecker
 from wavego.executor.config import ClearanceConfig
 from wavego.executor.protocols import PredictionContext
-from wavego.robot_spec import Mode, RobotSpec
-from wavego.types import Observation, TaskState
+from wavego.robot_spec import RobotSpec
 
 if TYPE_CHECKING:  # torch loads only when a policy collection runs
     from wavego.predictor.inference import LearnedPredictor
@@ -98,28 +97,21 @@ class PolicyDriver:
         self.rng = rng
         self.predictor = _predictor(config.checkpoint, config.checkpoint_sha256())
         self.clearance = ClearanceChecker(robot, ClearanceConfig())
-        self._history: deque[tuple[Observation, Action4]] = deque(
-            maxlen=max(config.history - 1, 1))
         self._chunk: list[Drive] = []
         self.learner_steps = 0
         self.estops = 0
 
-    def observe(self, obs: Observation, executed: Action4) -> None:
-        """Record the observation of a command step and the command executed after it."""
-        self._history.append((obs, executed))
-
-    def drive(self, obs: Observation, goal: np.ndarray, text: str | None, task: TaskState,
-              mode: Mode) -> Drive | None:
+    def drive(self, ctx: PredictionContext) -> Drive | None:
         """The learner's command for this step, or None when the expert executes it."""
         if not self._chunk:
             if self.rng.uniform() < self.cfg.expert_share:
                 self._chunk = [(math.nan, 0.0, 0.0)] * self.cfg.chunk  # expert's turn
             else:
-                past = list(self._history)[-(self.cfg.history - 1):]
+                keep = self.cfg.history - 1  # the runtime's `RuntimeConfig.history`
                 ctx = PredictionContext(
-                    observation=obs, goal_image=goal, language=text, task_state=task,
-                    mode=mode, history=(*(o for o, _ in past), obs),
-                    past_actions=tuple(a for _, a in past))
+                    ctx.observation, ctx.goal_image, ctx.language, ctx.task_state, ctx.mode,
+                    ctx.history[max(len(ctx.history) - keep - 1, 0):],
+                    ctx.past_actions[max(len(ctx.past_actions) - keep, 0):])
                 pred = self.predictor.predict(ctx)
                 self._chunk = [tuple(float(v) for v in pred.action[j])  # type: ignore[misc]
                                for j in range(self.cfg.chunk)]
@@ -127,8 +119,8 @@ class PolicyDriver:
         if math.isnan(step[0]):
             return None
         self.learner_steps += 1
-        drive = self.robot.limits[mode].clip(step)
-        if self.cfg.estop and self.clearance.emergency(obs, drive):
+        drive = self.robot.limits[ctx.mode].clip(step)
+        if self.cfg.estop and self.clearance.emergency(ctx.observation, drive):
             self.estops += 1
             return (0.0, 0.0, 0.0)
         return drive

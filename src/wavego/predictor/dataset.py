@@ -25,13 +25,13 @@ from pathlib import Path
 import numpy as np
 
 from wavego.errors import ConfigError
-from wavego.predictor.batch import HISTORY, Batch
-from wavego.predictor.shards import ShardError, read_index, read_shard
+from wavego.predictor.batch import Batch
+from wavego.predictor.encoding import FRAME_DTYPES, gather_history
+from wavego.predictor.shards import ShardError, fill_optional, read_index, read_shard
 from wavego.predictor.tags import DEFAULT_STRAT, StratConfig, Tag, tag_weights, window_tags
 from wavego.types import HORIZON
 
 _J = np.arange(1, HORIZON + 1)  # j = 1..H
-_BACK = np.arange(HISTORY, -1, -1)  # h .. 0 steps back, oldest first
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,7 @@ def _load(folders: tuple[Path, ...], strat: StratConfig) -> _Store:
     f_base = s_base = 0
     f_offs, s_offs = [], []
     for path, sha in files:
-        ts = read_shard(path, sha)
+        ts = fill_optional(read_shard(path, sha))
         f_offs.append(ts["episode.frame_offset"][:-1] + f_base)
         s_offs.append(ts["episode.step_offset"][:-1] + s_base)
         f_base += len(ts["frame.rgb"])
@@ -78,6 +78,11 @@ def _load(folders: tuple[Path, ...], strat: StratConfig) -> _Store:
                   tag_weights(windows, strat))
 
 
+def _frame_view(store: _Store) -> dict[str, np.ndarray]:
+    """The stored frame arrays keyed as `encoding.gather_history` reads them (no copy)."""
+    return {k: store.arrays[f"frame.{k}"] for k in FRAME_DTYPES}
+
+
 class ShardDataset:
     """Anchors over one or more collection folders (their episodes concatenated, e.g. expert
     data plus on-policy rounds), or a subset of their episodes (see `split_by_scene`)."""
@@ -91,6 +96,7 @@ class ShardDataset:
         self.folder = self.folders[0]
         self.strat = strat
         self._store = _load(self.folders, strat)
+        self._frames = _frame_view(self._store)
         self._set_episodes(np.arange(len(self._store.n_steps)))
 
     def _set_episodes(self, episodes: np.ndarray) -> None:
@@ -108,6 +114,7 @@ class ShardDataset:
         out = ShardDataset.__new__(ShardDataset)
         out.folder, out.folders, out.strat = self.folder, self.folders, self.strat
         out._store = self._store
+        out._frames = self._frames
         out._set_episodes(episodes)
         return out
 
@@ -150,29 +157,24 @@ class ShardDataset:
         e, t = self.anchor_episode[a], self.anchor_step[a]
         fo, so, n = st.frame_off[e][:, None], st.step_off[e][:, None], st.n_steps[e][:, None]
         tt = t[:, None]
-        hist = fo + np.maximum(tt - _BACK, 0)  # (B, T) frame rows, oldest first
-        back = tt - _BACK[:-1]  # (B, T-1) steps t-h .. t-1
-        past = arr["step.exec_action"][so + np.maximum(back, 0)].copy()  # (B, T-1, 4)
-        before = back < 0
-        past[..., :3][before] = 0.0
-        past[..., 3] = np.where(before, arr["step.exec_action"][so, 3], past[..., 3])
+        # the history through the one encoding the runtime uses too (`encoding`)
+        hist = gather_history(self._frames, arr["step.exec_action"], fo[:, 0], so[:, 0], t)
         tgt = so + np.minimum(tt + _J - 1, n - 1)  # (B, H) step rows t .. t+H-1
         fut = fo + np.minimum(tt + _J, n)  # (B, H) frame rows t+1 .. t+H
+        row = so[:, 0] + t
         return Batch(
-            rgb=arr["frame.rgb"][hist], depth=arr["frame.depth"][hist],
-            lidar=arr["frame.lidar"][hist],
-            proprio=arr["frame.proprio"][hist].astype(np.float32),
-            mode_hist=arr["frame.mode"][hist].astype(np.int64),
-            past_actions=past.astype(np.float32),
+            **hist,
             goal_rgb=arr["episode.goal_rgb"][e],
             language=arr["episode.language"][e].astype(np.int32),
             has_language=arr["episode.has_language"][e].astype(bool),
-            task_state=arr["step.task_state"][so[:, 0] + t],
+            task_state=arr["step.task_state"][row], node=arr["step.node"][row],
             target_action=arr["step.label_action"][tgt],
             target_mode=arr["step.label_mode"][tgt].astype(np.int64),
             future_rgb=arr["frame.rgb"][fut], future_depth=arr["frame.depth"][fut],
             future_lidar=arr["frame.lidar"][fut],
             valid=(tt + _J) <= n,
+            displacement=arr["step.displacement"][row],
+            displacement_valid=arr["step.displacement_valid"][row].astype(bool),
             weight=self.anchor_weight[a].astype(np.float32),
             episode=arr["episode.index"][e].astype(np.int64), step=t.astype(np.int64))
 

@@ -48,7 +48,7 @@ from torch import Tensor, nn
 
 from wavego._atomic import sha256_file, write_bytes
 from wavego.errors import ConfigError, ShapeError, WaveGoError
-from wavego.predictor.record import PHASES
+from wavego.predictor.shards import PHASES
 from wavego.sim.expert import Phase
 
 FORMAT = "wavego-goal-head"

@@ -4,9 +4,11 @@
 
 Context -> model inputs (`context_arrays`): the history is ``context.history`` when the
 executor supplies it (oldest first, the last equals ``observation``), else just the current
-observation; with fewer than T = h + 1 observations the oldest is repeated at the front, and
-missing executed commands are the rest command (zero drive, the oldest observation's body
-height) — both exactly as `wavego.predictor.dataset` pads an episode's first steps.
+observation; it goes through `wavego.predictor.encoding` — the function a training batch
+goes through —, so with fewer than T = h + 1 observations the oldest is repeated at the
+front and missing executed commands are the rest command (zero drive, the oldest
+observation's body height), exactly as an episode's first steps in training; c_t through
+`encode_task_state` and its next node through `encode_node`.
 
 Raw outputs -> `Prediction` (`to_prediction`, shared by the torch and onnxruntime paths):
 
@@ -37,13 +39,14 @@ import torch
 
 from wavego.errors import ConfigError, ShapeError
 from wavego.executor.protocols import PredictionContext
-from wavego.predictor.batch import encode_task_state
+from wavego.predictor.batch import encode_node, encode_task_state
 from wavego.predictor.checkpoint import load_checkpoint
 from wavego.predictor.config import ModelConfig
-from wavego.predictor.language import UNK, tokenize
+from wavego.predictor.encoding import model_arrays, runtime_history
+from wavego.predictor.language import tokenize
 from wavego.predictor.model import ModelInputs, WorldActionModel
 from wavego.robot_spec import DEFAULT_ROBOT, MODES, RobotSpec
-from wavego.types import Observation, Prediction
+from wavego.types import Prediction
 
 OUTPUT_NAMES: tuple[str, ...] = ("latent", "act_mean", "act_log_std", "mode_logits", "cues",
                                  "act_logits")
@@ -54,18 +57,10 @@ class PostConfig:
     posture_snap: float = 0.03  # m: predicted heights this close to the measured one snap
 
 
-def _obs_row(o: Observation) -> tuple[np.ndarray, ...]:
-    p = o.proprio
-    proprio = np.array([p.vx, p.vy, p.wz, p.body_height, p.roll, p.pitch], np.float32)
-    return o.rgb, o.depth.astype(np.float32), o.lidar.astype(np.float32), proprio
-
-
 def context_arrays(ctx: PredictionContext, cfg: ModelConfig) -> dict[str, np.ndarray]:
-    """Batch-1 numpy inputs, keyed by `ModelInputs` field names."""
-    t, h = cfg.steps, cfg.history
+    """Batch-1 model inputs, keyed by `ModelInputs` field names: the runtime's history
+    through the same encoding a training batch goes through (`wavego.predictor.encoding`)."""
     hist = tuple(ctx.history) or (ctx.observation,)
-    hist = hist[-t:]
-    hist = (hist[0],) * (t - len(hist)) + hist  # repeat the oldest
     side = cfg.image_size
     for o in hist:
         if o.rgb.shape != (side, side, 3):
@@ -75,25 +70,16 @@ def context_arrays(ctx: PredictionContext, cfg: ModelConfig) -> dict[str, np.nda
                              f"the model takes ({cfg.lidar_beams},) beams")
     if ctx.goal_image.shape != (side, side, 3):
         raise ShapeError("goal_image", ctx.goal_image.shape, f"must be ({side}, {side}, 3)")
-    rows = [_obs_row(o) for o in hist]
-    rest = (0.0, 0.0, 0.0, hist[0].proprio.body_height)
-    past = [tuple(float(v) for v in a) for a in ctx.past_actions]
-    past = past[-h:]
-    past = [rest] * (h - len(past)) + past
     ids, has = tokenize(ctx.language)
-    ids = np.where(ids >= cfg.vocab_size, UNK, ids)
-    return {
-        "rgb": np.stack([r[0] for r in rows])[None],  # (1, T, S, S, 3)
-        "depth": np.stack([r[1] for r in rows])[None],  # (1, T, S, S)
-        "lidar": np.stack([r[2] for r in rows])[None],  # (1, T, N)
-        "proprio": np.stack([r[3] for r in rows])[None],  # (1, T, 6)
-        "mode_hist": np.array([[o.mode.index for o in hist]], np.int64),  # (1, T)
-        "past_actions": np.array([past], np.float32),  # (1, h, 4)
-        "goal_rgb": np.ascontiguousarray(ctx.goal_image)[None],  # (1, S, S, 3)
-        "language": ids.astype(np.int64)[None],  # (1, L)
+    context = {
+        **runtime_history(hist, ctx.past_actions),  # (1, T, ...) and (1, h, 4)
+        "goal_rgb": np.asarray(ctx.goal_image)[None],  # (1, S, S, 3)
+        "language": ids[None],  # (1, L)
         "has_language": np.array([has]),  # (1,)
         "task_state": encode_task_state(ctx.task_state)[None],  # (1, TASK_DIM)
+        "node": encode_node(ctx.task_state.next_node)[None],  # (1, NODE_DIM)
     }
+    return model_arrays(context, cfg.vocab_size)
 
 
 def _softmax(x: np.ndarray) -> np.ndarray:
@@ -156,7 +142,8 @@ def to_prediction(raw: Mapping[str, np.ndarray], ctx: PredictionContext, cfg: Mo
 
 @torch.no_grad()
 def run_torch(model: WorldActionModel, arrays: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-    x = ModelInputs(**{k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in arrays.items()})
+    x = ModelInputs(**{k: torch.from_numpy(np.ascontiguousarray(arrays[k]))
+                       for k in ModelInputs._fields})
     out = model(x)
     return {name: getattr(out, name).numpy() for name in OUTPUT_NAMES}
 

@@ -23,6 +23,13 @@ falling total is meaningful:
   true transitions only); the gradient reaches the latents and the action means.
 * L_aux: smooth-L1 of the clearance cue (min future LiDAR range / max range) and BCE of the
   continuation cue against ``valid``.
+* L_variance: a hinge keeping each online latent dimension's spread across the batch
+  (VICReg's variance term), against the collapse the future term otherwise rewards.
+* L_displacement: the paper's auxiliary "target displacement": smooth-L1 between the
+  displacement head's (dx, dy) of the next node and of the goal and their true offsets in
+  the robot's true body frame (ground truth of collection, / `DISP_SCALE`, clipped to ±2),
+  each where its label exists (no node in the image setting). The node's input is its
+  *odometry* offset; the label is where it really is, so the head learns drift too.
 """
 
 from __future__ import annotations
@@ -36,11 +43,17 @@ from torch import Tensor, nn
 from torch.func import functional_call
 
 from wavego.predictor.config import LossWeights
-from wavego.predictor.model import ModelInputs, ModelOutputs, ObsEncoder, WorldActionModel
+from wavego.predictor.model import (
+    DISP_SCALE,
+    ModelInputs,
+    ModelOutputs,
+    ObsEncoder,
+    WorldActionModel,
+)
 from wavego.predictor.tensors import Targets
 
 TERMS: tuple[str, ...] = ("future", "inverse", "action", "mode", "consistency", "aux",
-                          "variance")
+                          "variance", "displacement")
 
 
 class TargetEncoder(nn.Module):
@@ -100,6 +113,16 @@ def mixture_nll(a_true: Tensor, means: Tensor, log_stds: Tensor, logits: Tensor,
     chunk = (nll_k * valid[:, None]).sum(-1)  # (B, M)
     neg = -torch.logsumexp(F.log_softmax(logits, dim=-1) - chunk, dim=-1)  # (B,)
     return (neg * weight).sum() / (valid * weight[:, None]).sum().clamp(min=1e-6)
+
+
+def displacement_loss(out: ModelOutputs, y: Targets) -> Tensor:
+    """L_displacement (module docstring); 0 for a model without the head."""
+    if out.displacement is None:
+        return torch.zeros(())
+    target = (y.displacement / DISP_SCALE).clamp(-2.0, 2.0)  # (B, 4)
+    err = F.smooth_l1_loss(out.displacement, target, beta=0.1, reduction="none")  # (B, 4)
+    m = y.displacement_valid.float().repeat_interleave(2, dim=1) * y.weight[:, None]  # (B, 4)
+    return _masked(err, m)
 
 
 def compute_losses(model: WorldActionModel, target: TargetEncoder, x: ModelInputs, y: Targets,
@@ -174,7 +197,8 @@ def compute_losses(model: WorldActionModel, target: TargetEncoder, x: ModelInput
     l_var = F.relu(1.0 - std).mean()
 
     terms = {"future": l_future, "inverse": l_inverse, "action": l_action, "mode": l_mode,
-             "consistency": l_cons, "aux": l_aux, "variance": l_var}
+             "consistency": l_cons, "aux": l_aux, "variance": l_var,
+             "displacement": displacement_loss(out, y)}
     loss = sum((getattr(w, k) * v for k, v in terms.items()), torch.zeros(()))
     with torch.no_grad():
         acc = (out.mode_logits.argmax(-1) == y.mode).float()

@@ -38,7 +38,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from wavego.predictor.batch import ACTION_DIM, PROPRIO_DIM, TASK_DIM
+from wavego.predictor.batch import ACTION_DIM, DISP_DIM, NODE_DIM, PROPRIO_DIM, TASK_DIM
 from wavego.predictor.config import ModelConfig
 from wavego.robot_spec import MODES
 
@@ -60,6 +60,10 @@ class ModelInputs(NamedTuple):
     language: Tensor  # int64 (B, L)
     has_language: Tensor  # bool (B,)
     task_state: Tensor  # float32 (B, TASK_DIM)
+    node: Tensor  # float32 (B, NODE_DIM) c_t's next route node (`batch.encode_node`)
+
+
+DISP_SCALE = 4.0  # m: the displacement head predicts offsets / DISP_SCALE
 
 
 class ModelOutputs(NamedTuple):
@@ -76,6 +80,9 @@ class ModelOutputs(NamedTuple):
     act_logits: Tensor | None = None
     act_means: Tensor | None = None
     act_log_stds: Tensor | None = None
+    # target displacement (`ModelConfig.displacement_head`): (B, 4) next node (dx, dy),
+    # goal (dx, dy) in the body frame / DISP_SCALE; None without the head
+    displacement: Tensor | None = None
 
 
 # ---------------------------------------------------------------- building blocks
@@ -256,12 +263,18 @@ class WorldActionModel(nn.Module):
         self.mode_emb = nn.Embedding(N_MODES, d)
         self.motion = MotionEncoder(cfg)
         self.motion_tok = nn.Linear(cfg.motion_dim, d)
-        self.ctx_type = nn.Parameter(torch.zeros(4, d))  # lang, task, mode, motion
+        # E_node: the route's next node, a key the visual queries attend to and a part of
+        # the pooled vector (like c_t), so the heads see where the route goes directly
+        self.node = MLP(NODE_DIM, d, d) if cfg.node_input else None
+        n_extra = 5 if cfg.node_input else 4
+        self.ctx_type = nn.Parameter(torch.zeros(n_extra, d))  # lang, task, mode, motion[, node]
         self.fusion = nn.ModuleList(
             CrossBlock(d, cfg.n_heads, cfg.mlp_ratio) for _ in range(cfg.fusion_layers))
         self.ln_pool = nn.LayerNorm(d)
-        self.pool = nn.Linear(4 * d, cfg.head_hidden)
+        self.pool = nn.Linear(n_extra * d, cfg.head_hidden)
         self.head = JointHead(cfg)
+        self.disp = MLP(cfg.head_hidden, cfg.head_hidden, DISP_DIM) \
+            if cfg.displacement_head else None
         # weights of the chunk-level action mixture (M > 1 only)
         self.act_mix = nn.Linear(cfg.head_hidden, cfg.action_modes) \
             if cfg.action_modes > 1 else None
@@ -343,17 +356,21 @@ class WorldActionModel(nn.Module):
         prop = (x.proprio - self.prop_offset) / self.prop_scale  # (B, T, 6)
         mu = self.motion(z_hist, prop, self.norm_action(x.past_actions), tracking)  # (B, 64)
         mot = self.motion_tok(mu)  # (B, d)
-        extra = torch.stack([lang, task, mode, mot], dim=1) + self.ctx_type  # (B, 4, d)
-        ctx = torch.cat([goal, extra], dim=1)  # (B, g*g + 4, d)
+        parts = [lang, task, mode, mot]
+        if self.node is not None:
+            parts.append(self.node(x.node))  # (B, d)
+        extra = torch.stack(parts, dim=1) + self.ctx_type  # (B, 4 or 5, d)
+        ctx = torch.cat([goal, extra], dim=1)  # (B, g*g + 4 or 5, d)
 
         for block in self.fusion:
             h = block(h, ctx)  # (B, Nq, d)
-        pooled = torch.cat([self.ln_pool(h).mean(1), task, mode, mot], dim=1)  # (B, 4d)
+        pooled = torch.cat([self.ln_pool(h).mean(1), *parts[1:]], dim=1)  # (B, 4d or 5d)
         gvec = self.pool(pooled)  # (B, head_hidden)
         latent, mean, log_std, mode_logits, cues = self.head(gvec, z_hist[:, -1])
+        disp = None if self.disp is None else self.disp(gvec)  # (B, 4)
         if self.act_mix is None:
             return ModelOutputs(latent, mean, log_std, mode_logits, cues, z_hist, mu,
-                                gvec.new_zeros(b, 1))
+                                gvec.new_zeros(b, 1), displacement=disp)
         n_mix, h_steps = cfg.action_modes, mean.shape[1]
         means = mean.view(b, h_steps, n_mix, -1).transpose(1, 2)  # (B, M, H, 4)
         log_stds = log_std.view(b, h_steps, n_mix, -1).transpose(1, 2)  # (B, M, H, 4)
@@ -362,7 +379,7 @@ class WorldActionModel(nn.Module):
         best = torch.gather(means, 1, pick)[:, 0]  # (B, H, 4) the most probable chunk
         best_log_std = torch.gather(log_stds, 1, pick)[:, 0]
         return ModelOutputs(latent, best, best_log_std, mode_logits, cues, z_hist, mu,
-                            logits, means, log_stds)
+                            logits, means, log_stds, disp)
 
 
 def init_weights(model: nn.Module, generator: torch.Generator) -> None:

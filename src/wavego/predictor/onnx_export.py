@@ -22,6 +22,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from wavego.predictor.batch import NODE_DIM, TASK_DIM
 from wavego.predictor.model import ModelInputs, WorldActionModel
 
 INPUT_NAMES: tuple[str, ...] = ModelInputs._fields
@@ -58,14 +59,9 @@ def example_inputs(model: WorldActionModel) -> tuple[Tensor, ...]:
         goal_rgb=torch.randint(0, 256, (1, s, s, 3), generator=g).to(torch.uint8),
         language=torch.zeros(1, c.lang_len, dtype=torch.int64),
         has_language=torch.zeros(1, dtype=torch.bool),
-        task_state=torch.rand(1, _task_dim(), generator=g),
+        task_state=torch.rand(1, TASK_DIM, generator=g),
+        node=torch.rand(1, NODE_DIM, generator=g),
     )
-
-
-def _task_dim() -> int:
-    from wavego.predictor.batch import TASK_DIM
-
-    return TASK_DIM
 
 
 def export_onnx(model: WorldActionModel, path: str | Path) -> Path:

@@ -2,13 +2,17 @@
 
 At each command step t the recorder
 
-1. updates c_t with the built-in reasoner on the executor-format observation (`SimPlant`),
-   exactly as the runtime would see it;
+1. takes the executor-format observation (`SimPlant`), stores it through the one encoding
+   (`wavego.predictor.encoding.FrameRecord`) and gets c_t as the runner would
+   (`wavego.predictor.taskstate.RuntimeTask`: route memory, the executor's task tracker, the
+   terminal-event head's goal cue); the `PredictionContext` the runtime would hand a
+   predictor at that step is built too (the on-policy driver predicts from it);
 2. asks the privileged expert for its clean action — the *label* (drive, posture = the label
    mode's nominal height, mode, done);
 3. executes a perturbed command (`wavego.sim.noise`), sometimes with a deliberately
    premature mode event, and records the failure cause the step produced (tally deltas);
-4. tags the step from the world's ground truth (`wavego.predictor.tags`; tagging only).
+4. tags the step from the world's ground truth (`wavego.predictor.tags`) and records the
+   true next-node and goal offsets (the displacement loss's labels); never model inputs.
 
 The observation after the last step is kept too (frames = steps + 1), so every anchor has its
 successor observations. Randomness: one generator per episode from (seed, episode index).
@@ -16,19 +20,27 @@ successor observations. Randomness: one generator per episode from (seed, episod
 
 from __future__ import annotations
 
+from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from wavego.errors import ConfigError, InfeasibleEpisode
-from wavego.executor.protocols import ReasonerContext
-from wavego.predictor.batch import encode_task_state
-from wavego.predictor.dagger import PolicyConfig, PolicyDriver
+from wavego.executor.protocols import PredictionContext
+from wavego.predictor.batch import HISTORY, encode_node, encode_task_state
+from wavego.predictor.dagger import Action4, PolicyConfig, PolicyDriver
+from wavego.predictor.encoding import FrameRecord, stack_frames
 from wavego.predictor.language import LanguageConfig, instruction_for, tokenize
-from wavego.predictor.shards import EVENT_HEAD_STRIKE, EVENT_INSTABILITY, EVENT_NONE, NO_MODE
+from wavego.predictor.shards import (
+    EVENT_HEAD_STRIKE,
+    EVENT_INSTABILITY,
+    EVENT_NONE,
+    NO_MODE,
+    PHASES,
+)
 from wavego.predictor.tags import Sight, SightProbe, Tag, onset_bits
-from wavego.reasoner import BuiltinReasoner
-from wavego.reasoner.builtin import initial_task_state
+from wavego.predictor.taskstate import RuntimeTask, TaskStateConfig
 from wavego.robot_spec import Mode
 from wavego.sim.env import MODE_EVENTS, ImageNavEnv
 from wavego.sim.episodes import EpisodeSpec
@@ -45,8 +57,9 @@ from wavego.sim.noise import (
 from wavego.sim.plant import SimPlant
 from wavego.sim.scene import Kind
 from wavego.sim.world import World
+from wavego.types import Observation
 
-PHASES: tuple[Phase, ...] = (Phase.DRIVE, Phase.SWITCH, Phase.TERMINAL)
+__all__ = ["PHASES", "EpisodeRecord", "RecordConfig", "pack_records", "record_episode"]
 _HOLD_MAX_STEPS = 20  # give up a deliberate stand-up if the robot does not settle by then
 
 
@@ -59,17 +72,21 @@ class RecordConfig:
     max_steps: int | None = None  # truncate episodes (small test collections)
     # on-policy collection: the learned predictor executes, the expert labels (`dagger`)
     policy: PolicyConfig | None = None
+    # how c_t is made: the runner's set-up in the route (default) or image-goal setting
+    task: TaskStateConfig = field(default_factory=TaskStateConfig)
 
     def __post_init__(self) -> None:
         if self.max_steps is not None and (isinstance(self.max_steps, bool)
                                            or not isinstance(self.max_steps, int)
                                            or self.max_steps < 1):
             raise ConfigError("max_steps", self.max_steps, "must be None or an integer >= 1")
+        if not isinstance(self.task, TaskStateConfig):
+            raise ConfigError("task", type(self.task).__name__, "must be a TaskStateConfig")
 
     def to_dict(self) -> dict[str, object]:
         out: dict[str, object] = {"noise": self.noise.to_dict(),
                                   "language_share": self.language.share,
-                                  "max_steps": self.max_steps}
+                                  "max_steps": self.max_steps, "task": self.task.to_dict()}
         if self.policy is not None:  # absent otherwise: older collections keep their digest
             out["policy"] = self.policy.to_dict()
         return out
@@ -94,14 +111,6 @@ class EpisodeRecord:
     @property
     def n_steps(self) -> int:
         return len(self.steps["exec_action"])
-
-
-def _frame(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    return {"rgb": obs["rgb"], "depth": obs["depth"].astype(np.float16),
-            "lidar": obs["lidar"].astype(np.float16), "proprio": obs["proprio"],
-            "mode": np.asarray(obs["mode"], np.int8),
-            "transition": np.asarray(obs["transition"], np.uint8),
-            "stamps": obs["stamps"], "time": np.asarray(obs["time"][0], np.float64)}
 
 
 def _under_barrier(world: World, margin: float = 0.15) -> bool:
@@ -167,9 +176,15 @@ def _mode_id(mode: Mode | None) -> int:
     return NO_MODE if mode is None else mode.index
 
 
+Observer = Callable[[int, PredictionContext], None]
+
+
 def record_episode(env: ImageNavEnv, spec: EpisodeSpec, index: int, seed: int,
-                   config: RecordConfig) -> EpisodeRecord:
-    """Run the expert on ``spec`` with noisy execution and record every command step."""
+                   config: RecordConfig, observer: Observer | None = None) -> EpisodeRecord:
+    """Run the expert on ``spec`` with noisy execution and record every command step.
+
+    ``observer(t, ctx)`` (optional) sees the `PredictionContext` the runtime would hand a
+    predictor at step t: the same observations, commands and c_t the record stores."""
     rng = np.random.default_rng([seed, 0xC011EC7, index])
     obs, _ = env.reset(seed=int(rng.integers(2**31)), options={"episode": spec})
     world = env.world
@@ -177,7 +192,6 @@ def record_episode(env: ImageNavEnv, spec: EpisodeSpec, index: int, seed: int,
         raise RuntimeError("env.reset() built no world")
     expert = Expert(world, spec)
     plant = SimPlant(world, warmup=False)
-    reasoner = BuiltinReasoner()
     probe = SightProbe(world, spec)
     text = instruction_for(spec, world.scene, config.language, rng)
     lang, has_lang = tokenize(text)
@@ -186,16 +200,23 @@ def record_episode(env: ImageNavEnv, spec: EpisodeSpec, index: int, seed: int,
     driver = None if config.policy is None else PolicyDriver(
         config.policy, robot, np.random.default_rng([seed, 0xDA66E, index]))
     goal = obs["goal_rgb"]
-    task = initial_task_state(spec.terminal_mode)
-    frames = [_frame(obs)]
+    tasks = RuntimeTask(config.task, world, spec, goal, text)
+    # (observation, command executed after it) once per command step, as the runtime keeps it
+    history: deque[tuple[Observation, Action4]] = deque(maxlen=HISTORY)
+    seen = plant.observe()
+    frames = [FrameRecord.from_observation(seen)]
     steps: list[dict[str, np.ndarray]] = []
     prev_sight: Sight | None = None
     prev_zero = True
     aborted = False
     while True:
         t = len(steps)
-        seen = plant.observe()
-        task = reasoner.update(ReasonerContext(seen, goal, text, task, spec.terminal_mode))
+        task = tasks.update(t, seen)
+        ctx = PredictionContext(seen, goal, text, task, seen.mode,
+                                (*(o for o, _ in history), seen), tuple(a for _, a in history))
+        if observer is not None:
+            observer(t, ctx)
+        disp, disp_valid = tasks.displacement(task)
         sight = probe.sight()
         onsets = onset_bits(prev_sight, sight)
         prev_sight = sight
@@ -212,17 +233,18 @@ def record_episode(env: ImageNavEnv, spec: EpisodeSpec, index: int, seed: int,
         if driver is not None:
             if act.phase is Phase.DRIVE and not world.controller.busy and perturb not in (
                     PERTURB_HOLD, PERTURB_PREMATURE):
-                mine = driver.drive(seen, goal, text, task, world.mode)
+                mine = driver.drive(ctx)
                 if mine is not None:
                     drive, perturb = mine, PERTURB_POLICY
             else:  # switch points and the goal stay the expert's
                 driver.reset_chunk()
-            driver.observe(seen, (*drive, exec_post))
+        history.append((seen, (*drive, exec_post)))
         before = (world.tally.head_strikes, world.tally.transitions_failed, world.tally.collisions)
-        obs, _, terminated, truncated, _ = env.step({
+        _, _, terminated, truncated, _ = env.step({
             "drive": np.asarray(drive, np.float32),
             "posture": np.asarray([exec_post], np.float32),
             "mode_event": MODE_EVENTS.index(event), "done": int(act.done)})
+        seen = plant.observe()
         tally = world.tally
         code = EVENT_HEAD_STRIKE if tally.head_strikes > before[0] else \
             EVENT_INSTABILITY if tally.transitions_failed > before[1] else EVENT_NONE
@@ -231,7 +253,8 @@ def record_episode(env: ImageNavEnv, spec: EpisodeSpec, index: int, seed: int,
         if zero and not prev_zero:
             onsets |= Tag.STOPPING
         prev_zero = zero
-        if act.mode_event is not None or event is not None or obs["mode"] != frames[-1]["mode"]:
+        if act.mode_event is not None or event is not None or \
+                seen.mode.index != int(frames[-1].mode):
             onsets |= Tag.MODE
         if code != EVENT_NONE or collided:
             onsets |= Tag.FAILURE
@@ -241,18 +264,19 @@ def record_episode(env: ImageNavEnv, spec: EpisodeSpec, index: int, seed: int,
             "label_mode": _int8(label_mode.index), "label_event": _int8(
                 _mode_id(act.mode_event)), "exec_event": _int8(_mode_id(event)),
             "label_done": _uint8(act.done), "task_state": encode_task_state(task),
+            "node": encode_node(task.next_node), "displacement": disp,
+            "displacement_valid": disp_valid,
             "event": _int8(code), "collided": _uint8(collided), "onsets": _uint8(onsets),
             "perturb": _uint8(perturb), "phase": _uint8(PHASES.index(act.phase)),
             "yielding": _uint8(act.yielding)})
-        frames.append(_frame(obs))
+        frames.append(FrameRecord.from_observation(seen))
         if terminated or truncated or (config.max_steps is not None
                                        and len(steps) >= config.max_steps):
             break
     if not steps:
         raise RuntimeError(f"episode {spec.id}: the expert found no plan from the start")
     return EpisodeRecord(
-        index=index, spec=spec,
-        frames={k: np.stack([f[k] for f in frames]) for k in frames[0]},
+        index=index, spec=spec, frames=stack_frames(frames),
         steps={k: np.stack([s[k] for s in steps]) for k in steps[0]},
         goal_rgb=goal, language=lang, has_language=has_lang, text=text,
         success=bool(env.metrics().success), aborted=aborted)

@@ -31,7 +31,16 @@ from safetensors.numpy import load as st_load
 
 from wavego._atomic import write_bytes
 from wavego.errors import ConfigError, InvalidValue, WaveGoError
-from wavego.predictor.batch import ACTION_DIM, LANG_LEN, PROPRIO_DIM, TASK_DIM
+from wavego.predictor.batch import (
+    ACTION_DIM,
+    DISP_DIM,
+    LANG_LEN,
+    NODE_ABSENT,
+    NODE_DIM,
+    PROPRIO_DIM,
+    TASK_DIM,
+)
+from wavego.sim.expert import Phase
 
 FORMAT = "wavego-shards/1"
 INDEX = "index.json"
@@ -44,6 +53,7 @@ EVENT_INSTABILITY = 1  # a transition started while moving or tilted: failed, ro
 EVENT_HEAD_STRIKE = 2  # stood up under a low barrier: failed, dropped back
 EVENTS = ("none", "instability", "head_strike")
 NO_MODE = -1  # in mode-event columns: no event
+PHASES: tuple[Phase, ...] = (Phase.DRIVE, Phase.SWITCH, Phase.TERMINAL)  # `step.phase` codes
 
 S, N = "S", "N"  # image side and LiDAR beams: fixed per collection, read from the data
 # name -> (dtype, trailing shape); "S"/"N" are filled in from the data
@@ -62,7 +72,12 @@ SCHEMA: dict[str, tuple[str, tuple[int | str, ...]]] = {
     "step.label_event": ("int8", ()),  # expert mode event (mode id) or NO_MODE
     "step.exec_event": ("int8", ()),  # executed mode event (premature ones included)
     "step.label_done": ("uint8", ()),
-    "step.task_state": ("float32", (TASK_DIM,)),  # c_t from the built-in reasoner
+    "step.task_state": ("float32", (TASK_DIM,)),  # c_t as the runtime's reasoner gives it
+    "step.node": ("float32", (NODE_DIM,)),  # c_t's next route node (`encode_node`)
+    # ground truth for the target-displacement loss (never an input): the next node's and
+    # the goal's position in the robot's true body frame, m; and which of the two exist
+    "step.displacement": ("float32", (DISP_DIM,)),
+    "step.displacement_valid": ("uint8", (2,)),
     "step.event": ("int8", ()),  # EVENT_* caused by this step's execution
     "step.collided": ("uint8", ()),  # a new collision during this step
     "step.onsets": ("uint8", ()),  # raw `wavego.predictor.tags.Tag` onset bits
@@ -80,6 +95,23 @@ SCHEMA: dict[str, tuple[str, tuple[int | str, ...]]] = {
     "episode.frame_offset": ("int64", ()),  # (E + 1,)
     "episode.step_offset": ("int64", ()),  # (E + 1,)
 }
+
+
+# tensors a collection made before route memory lacks: read back as "no node, no label"
+OPTIONAL: frozenset[str] = frozenset({"step.node", "step.displacement",
+                                      "step.displacement_valid"})
+
+
+def fill_optional(tensors: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``tensors`` with every missing `OPTIONAL` tensor filled in (an old collection)."""
+    n = len(tensors["step.exec_action"])
+    if "step.node" not in tensors:
+        node = np.zeros((n, NODE_DIM), np.float32)
+        node[:, NODE_ABSENT] = 1.0
+        tensors["step.node"] = node
+    tensors.setdefault("step.displacement", np.zeros((n, DISP_DIM), np.float32))
+    tensors.setdefault("step.displacement_valid", np.zeros((n, 2), np.uint8))
+    return tensors
 
 
 class ShardError(WaveGoError, ValueError):
@@ -178,7 +210,7 @@ def remove_temp_files(folder: Path) -> list[str]:
 
 def check_tensors(tensors: Mapping[str, np.ndarray]) -> None:
     """Every `SCHEMA` tensor present, with its dtype, consistent lengths and trailing shapes."""
-    missing = sorted(set(SCHEMA) - set(tensors))
+    missing = sorted(set(SCHEMA) - set(tensors) - OPTIONAL)
     if missing:
         raise ShardError(f"tensor {missing[0]!r} is missing")
     dims = {S: tensors["frame.rgb"].shape[1:2], N: tensors["frame.lidar"].shape[1:2]}
@@ -186,6 +218,8 @@ def check_tensors(tensors: Mapping[str, np.ndarray]) -> None:
     lengths = {"frame": len(tensors["frame.rgb"]), "step": len(tensors["step.exec_action"]),
                "episode": n_ep}
     for name, (dtype, trail) in SCHEMA.items():
+        if name not in tensors:
+            continue  # an optional tensor of an older collection
         arr = tensors[name]
         if str(arr.dtype) != dtype:
             raise ShardError(f"tensor {name!r} has dtype {arr.dtype}, expected {dtype}")

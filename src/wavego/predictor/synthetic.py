@@ -10,7 +10,17 @@ from __future__ import annotations
 import numpy as np
 
 from wavego.executor.protocols import PredictionContext
-from wavego.predictor.batch import ACTION_DIM, HISTORY, LANG_LEN, PROPRIO_DIM, TASK_DIM, Batch
+from wavego.predictor.batch import (
+    ACTION_DIM,
+    DISP_DIM,
+    HISTORY,
+    LANG_LEN,
+    NODE_ABSENT,
+    NODE_DIM,
+    PROPRIO_DIM,
+    TASK_DIM,
+    Batch,
+)
 from wavego.robot_spec import MODES, Mode
 from wavego.types import HORIZON, Observation, Proprio, Subgoal, TaskState
 
@@ -40,14 +50,20 @@ def synthetic_batch(rng: np.random.Generator, b: int, side: int = 64, beams: int
     has = rng.uniform(size=b) < 0.5
     lang[has, :5] = rng.integers(2, 20, (int(has.sum()), 5))
     task = rng.uniform(0, 1, (b, TASK_DIM)).astype(np.float32)
+    node = np.zeros((b, NODE_DIM), np.float32)  # drawn after the rest: earlier draws unchanged
+    node[:, :7] = rng.uniform(-1, 1, (b, 7))
+    node[:, NODE_ABSENT] = rng.uniform(size=b) < 0.3
+    disp = rng.normal(0, 2, (b, DISP_DIM)).astype(np.float32)
     return Batch(
         rgb=frames[:, :t], depth=depth[:, :t], lidar=lidar[:, :t], proprio=proprio,
         mode_hist=np.repeat(mode[:, None], t, axis=1).astype(np.int64),
         past_actions=act[:, : t - 1], goal_rgb=frames[:, -1], language=lang,
-        has_language=has, task_state=task, target_action=act[:, t - 1: t - 1 + h],
+        has_language=has, task_state=task, node=node, target_action=act[:, t - 1: t - 1 + h],
         target_mode=np.repeat(mode[:, None], h, axis=1).astype(np.int64),
         future_rgb=frames[:, t:], future_depth=depth[:, t:], future_lidar=lidar[:, t:],
-        valid=valid, weight=np.ones(b, np.float32),
+        valid=valid, displacement=disp,
+        displacement_valid=np.stack([node[:, NODE_ABSENT] == 0, np.ones(b, bool)], axis=1),
+        weight=np.ones(b, np.float32),
         episode=np.arange(b, dtype=np.int64) + episode_offset,
         step=np.zeros(b, np.int64),
     )

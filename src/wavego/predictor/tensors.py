@@ -9,6 +9,7 @@ import torch
 from torch import Tensor
 
 from wavego.predictor.batch import Batch
+from wavego.predictor.encoding import CONTEXT_FIELDS, model_arrays
 from wavego.predictor.model import ModelInputs
 
 
@@ -21,6 +22,8 @@ class Targets(NamedTuple):
     future_depth: Tensor  # float32 (B, H, S, S)
     future_lidar: Tensor  # float32 (B, H, N)
     valid: Tensor  # bool (B, H)
+    displacement: Tensor  # float32 (B, 4) true next-node / goal offsets, m
+    displacement_valid: Tensor  # bool (B, 2)
     weight: Tensor  # float32 (B,)
 
 
@@ -28,19 +31,14 @@ def _t(a: np.ndarray, dtype: torch.dtype) -> Tensor:
     return torch.from_numpy(np.ascontiguousarray(a)).to(dtype)
 
 
+def input_tensors(arrays: dict[str, np.ndarray]) -> ModelInputs:
+    """`encoding.model_arrays` output -> `ModelInputs` (no copy, no cast: those are done)."""
+    return ModelInputs(**{k: torch.from_numpy(arrays[k]) for k in ModelInputs._fields})
+
+
 def batch_inputs(b: Batch) -> ModelInputs:
-    return ModelInputs(
-        rgb=_t(b.rgb, torch.uint8),
-        depth=_t(b.depth, torch.float32),
-        lidar=_t(b.lidar, torch.float32),
-        proprio=_t(b.proprio, torch.float32),
-        mode_hist=_t(b.mode_hist, torch.int64),
-        past_actions=_t(b.past_actions, torch.float32),
-        goal_rgb=_t(b.goal_rgb, torch.uint8),
-        language=_t(b.language, torch.int64),
-        has_language=_t(b.has_language, torch.bool),
-        task_state=_t(b.task_state, torch.float32),
-    )
+    """The model's inputs of a training batch, through the encoding run time uses."""
+    return input_tensors(model_arrays({k: getattr(b, k) for k in CONTEXT_FIELDS}))
 
 
 def batch_targets(b: Batch) -> Targets:
@@ -51,5 +49,7 @@ def batch_targets(b: Batch) -> Targets:
         future_depth=_t(b.future_depth, torch.float32),
         future_lidar=_t(b.future_lidar, torch.float32),
         valid=_t(b.valid, torch.bool),
+        displacement=_t(b.displacement, torch.float32),
+        displacement_valid=_t(b.displacement_valid, torch.bool),
         weight=_t(b.weight, torch.float32),
     )

@@ -235,7 +235,7 @@ def plot_curves(path: Path, history: list[dict[str, float]],
             if rows:
                 ax.plot([r["step"] for r in rows], [r[key] for r in rows], label=label)
         ax.set_title(key)
-        if key != "mode_acc":
+        if key != "mode_acc" and any(r.get(key, 0.0) > 0 for r in history):
             ax.set_yscale("log")
         ax.set_xlabel("step")
         ax.grid(alpha=0.3)

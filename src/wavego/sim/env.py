@@ -30,10 +30,9 @@ from wavego.sim.episodes import EpisodeSpec, make_suite
 from wavego.sim.groundtruth import EpisodeMetrics, spl_term
 from wavego.sim.scene import FAMILIES, generate_scene
 from wavego.sim.world import World
-from wavego.types import Proprio
+from wavego.types import PROPRIO_FIELDS, Proprio
 
 MODE_EVENTS: tuple[Mode | None, ...] = (None, *MODES)
-PROPRIO_FIELDS = ("vx", "vy", "wz", "body_height", "roll", "pitch")
 ODOMETRY_STREAM = 0x0D0  # key of the odometry generator, derived from the world's seed
 
 
@@ -243,7 +242,7 @@ class ImageNavEnv(gym.Env[dict[str, Any], dict[str, Any]]):
             # copies: a reading stays current over several steps, and users keep what we return
             "rgb": rgbd.payload[0].copy(), "depth": rgbd.payload[1].copy(),
             "lidar": lidar.payload.copy(), "goal_rgb": self._goal_rgb.copy(),
-            "proprio": np.array([getattr(p, f) for f in PROPRIO_FIELDS], np.float32),
+            "proprio": p.vector(),
             "mode": p.mode.index, "transition": int(p.transition_active),
             "stamps": np.array([rgbd.stamp, lidar.stamp, prop.stamp], np.float64),
             "time": np.array([self._world().time], np.float64),

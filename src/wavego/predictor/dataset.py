@@ -141,6 +141,12 @@ class ShardDataset:
             raise ConfigError("name", name, f"stored arrays: {sorted(self._store.arrays)}")
         return self._store.arrays[name]
 
+    def anchor_rows(self, anchors: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(first step row of the episode, step t, the episode's T_e) of each anchor, for
+        reading other steps of the anchors' episodes from `array`."""
+        e = self.anchor_episode[anchors]
+        return self._store.step_off[e], self.anchor_step[anchors], self._store.n_steps[e]
+
     def tag_share(self, tag: Tag, weighted: bool) -> float:
         """Share of anchors inside ``tag``'s windows, uniformly or under `sample`'s weights."""
         hit = (self.anchor_tags & int(tag)) != 0

@@ -7,6 +7,8 @@ data for a reported figure.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from wavego.executor.protocols import PredictionContext
@@ -20,9 +22,10 @@ from wavego.predictor.batch import (
     PROPRIO_DIM,
     TASK_DIM,
     Batch,
+    encode_node,
 )
 from wavego.robot_spec import MODES, Mode
-from wavego.types import HORIZON, Observation, Proprio, Subgoal, TaskState
+from wavego.types import HORIZON, NodeRef, Observation, Proprio, Subgoal, TaskState
 
 
 def synthetic_batch(rng: np.random.Generator, b: int, side: int = 64, beams: int = 360,
@@ -69,12 +72,39 @@ def synthetic_batch(rng: np.random.Generator, b: int, side: int = 64, beams: int
     )
 
 
+def conditioned_batch(rng: np.random.Generator, b: int, side: int = 64, beams: int = 360,
+                      episode_offset: int = 0) -> Batch:
+    """`synthetic_batch` whose "expert" turns towards the next node (wz = 1.2 · sin of its
+    bearing, rad/s) and drives at the speed its goal image names (a red goal 0.5 m/s, a
+    blue one 0.1 m/s): a model fits it only by reading both inputs, so a swap of either
+    must move its actions (the swap test's positive control; `wavego.predictor.offline`)."""
+    base = synthetic_batch(rng, b, side, beams, episode_offset)
+    bearing = rng.uniform(-np.pi, np.pi, b)
+    dist = rng.uniform(0.3, 2.0, b)
+    node = np.stack([encode_node(NodeRef(0, float(d * np.cos(a)), float(d * np.sin(a)), 0.0,
+                                         Mode.WHEEL, False)) for a, d in zip(bearing, dist,
+                                                                             strict=True)])
+    red = rng.uniform(size=b) < 0.5
+    goal = rng.integers(0, 40, (b, side, side, 3)).astype(np.uint8)
+    goal[red, ..., 0] += 200
+    goal[~red, ..., 2] += 200
+    act = base.target_action.copy()
+    act[..., 0] = np.where(red, 0.5, 0.1)[:, None]
+    act[..., 2] = (1.2 * np.sin(bearing))[:, None]
+    disp = base.displacement.copy()
+    disp[:, 0], disp[:, 1] = dist * np.cos(bearing), dist * np.sin(bearing)
+    return replace(base, node=node.astype(np.float32), goal_rgb=goal, target_action=act,
+                   displacement=disp, displacement_valid=np.ones((b, 2), bool))
+
+
 class SyntheticDataset:
-    """A stand-in for `ShardDataset`: a fixed pool of synthetic samples, sampled with a rng."""
+    """A stand-in for `ShardDataset`: a fixed pool of synthetic samples, sampled with a rng
+    (``conditioned``: the `conditioned_batch` pool)."""
 
     def __init__(self, n: int, seed: int = 0, side: int = 64, beams: int = 360,
-                 episode_offset: int = 0) -> None:
-        self.pool = synthetic_batch(np.random.default_rng(seed), n, side, beams, episode_offset)
+                 episode_offset: int = 0, conditioned: bool = False) -> None:
+        make = conditioned_batch if conditioned else synthetic_batch
+        self.pool = make(np.random.default_rng(seed), n, side, beams, episode_offset)
 
     def __len__(self) -> int:
         return len(self.pool)

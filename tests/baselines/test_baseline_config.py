@@ -23,7 +23,7 @@ def test_shipped_config_has_the_main_models_data_split_and_budget(method: str) -
     # the budget is the whole chain that builds the shipped predictor, stage by stage
     chain = re.findall(r"--config (configs/\S+\.json)",
                        (ROOT / "scripts" / "train_predictor.sh").read_text())
-    assert len(chain) == 3
+    assert len(chain) == 2  # the expert-data model, the DAgger fine-tune
     stages = [TrainConfig.load(ROOT / c) for c in chain]
     assert t.steps == sum(s.steps for s in stages) == 7500
     assert {s.batch_size for s in stages} == {t.batch_size}

@@ -10,7 +10,7 @@
 of `wavego.predictor`; every other choice is a baseline of `wavego.baselines` (one folder
 each: ``action_only``, ``nwm_cem``, ``futurenav``), whose config files name their method.
 ``--steps N`` overrides the config's step budget (the schedule is fitted to N; the manifest
-records the command).
+records the command); ``--threads N`` its torch thread count.
 
 Whole scenes are held out for validation (``val_fraction`` of the config). The manifest of
 the checkpoint records this command, the seed, the data size, wall time, samples/s and the
@@ -46,6 +46,8 @@ def main(argv: Sequence[str]) -> int:
     p.add_argument("--method", default="navwam", choices=("navwam", *baseline_names()),
                    help="navwam: the joint predictor (default); or a baseline")
     p.add_argument("--steps", type=int, default=None, help="override the config's steps")
+    p.add_argument("--threads", type=int, default=None,
+                   help="override the config's torch threads (a shared machine: 1)")
     args = p.parse_args(list(argv))
     # OpenMP threads that spin while waiting fight each other on a busy shared machine
     # (measured: 2 spinning threads ran 15x slower than 1 under load); passive waiting keeps
@@ -61,6 +63,8 @@ def main(argv: Sequence[str]) -> int:
     cfg = TrainConfig.load(args.config)
     if args.steps is not None:
         cfg = _with_steps(cfg, args.steps)
+    if args.threads is not None:
+        cfg = TrainConfig.from_dict({**cfg.to_dict(), "num_threads": args.threads})
     data = ShardDataset(args.data)
     tr, val = data.split_by_scene(cfg.val_fraction, cfg.seed)
     record = {

@@ -45,6 +45,7 @@ LANG_LEN = 16  # token ids per instruction (0 = padding)
 NODE_RANGE = 3.0  # m: nodes are 0.5 m apart; a node further than this reads as this far
 NODE_DIM = 7 + len(MODES) + 2
 NODE_ABSENT = NODE_DIM - 1  # index of the "no node" flag
+NODE_LAST = NODE_DIM - 2  # index of the "next node is the goal" flag
 # target displacements (aux loss): next node (dx, dy), goal (dx, dy), metres, body frame
 DISP_DIM = 4
 
@@ -77,7 +78,7 @@ def encode_node(node: NodeRef | None) -> np.ndarray:
     out[4], out[5] = math.cos(node.dyaw), math.sin(node.dyaw)
     out[6] = min(dist / NODE_RANGE, 1.0)
     out[7 + node.mode.index] = 1.0
-    out[7 + len(MODES)] = float(node.last)
+    out[NODE_LAST] = float(node.last)
     return out
 
 

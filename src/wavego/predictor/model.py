@@ -13,6 +13,12 @@ Data flow for a batch of B contexts (T = h + 1 history steps, H = 16, D = latent
 * ``E_lang`` gives one token for the language (a learned null token when ``has_language``
   is False) and ``E_task`` one for c_t; with the goal tokens, a mode token and μ_t they form
   the keys of the cross-attention ``Attn(h_t, [E_goal(g); E_lang(l, c_t); μ_t])``.
+* ``E_node`` (``ModelConfig.node_input``, the route setting): c_t's next route node
+  (`batch.encode_node`: body-frame offset, bearing, heading, distance, required mode, last,
+  and a "no node" flag in the image setting) -> one more context key *and* a part of the
+  pooled vector the heads read, so "which way" does not have to be recovered from the room
+  layout (measured before it: the first turn matched the expert as often with another
+  episode's goal image as with the right one).
 * ``E_mot`` gives μ_t ∈ R^64 (eq:motion-token) from the history's visual motion, the
   proprioception x_{t-h:t}, the executed actions a_{t-h:t-1} and optional tracking
   features τ. Stop-gradient, as we read §Multimodal Context ("stop-gradient operations to
@@ -25,6 +31,9 @@ Data flow for a batch of B contexts (T = h + 1 history steps, H = 16, D = latent
   an ensemble of E latent heads ẑ^e_{t+j} (disagreement = their variance), a diagonal
   Gaussian over the normalised (vx, vy, wz, posture) action â_{t+j-1} (entropy), mode
   logits m̂_{t+j-1} and two auxiliary cues ν̂ (clearance, continuation logit).
+* ``disp`` (``ModelConfig.displacement_head``): the paper's auxiliary "target
+  displacement", the next node's and the goal's true (dx, dy) predicted from the pooled
+  context (`wavego.predictor.losses`).
 * ``inverse`` is the inverse-dynamics model (z_a, z_b) → a used by L_inverse and
   L_consistency (`wavego.predictor.losses`).
 """

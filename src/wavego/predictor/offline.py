@@ -8,11 +8,13 @@ the first-step turn rate by 0.12 rad/s, and the world latent had collapsed (std 
 So this module reports, on the held-out scenes of the checkpoint's own split:
 
 * first-step R² of vx and wz against the expert's label, beside the same R² of the
-  "repeat the previous expert action" baseline (the label of step t - 1; rest at t = 0);
+  "repeat the previous expert action" baseline (the label of step t - 1; rest at t = 0)
+  and of "repeat the previous executed command" (what the model itself is given);
 * swap tests (`swap_effect`): the next node, and separately the goal image, replaced by
   those of a sample of *another episode*; the effect is the mean |Δ| of the predicted wz
   (rad/s) and vx (m/s) over the first `SWAP_STEPS` steps (what a fixed-K prefix executes
-  first). A model that ignores an input scores 0;
+  first). A model that ignores an input scores 0. The goal swap is also reported on the
+  samples whose next node is the goal (the approach, where the goal image should decide);
 * the world latent's spread: the per-dimension std of the predicted ẑ_{t+1} (ensemble mean)
   across samples, averaged over dimensions;
 * the ensemble disagreement as a failure score: the AUC of the mean disagreement over
@@ -31,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from wavego.predictor.batch import Batch
+from wavego.predictor.batch import NODE_ABSENT, NODE_LAST, Batch
 from wavego.predictor.dataset import ShardDataset
 from wavego.predictor.model import WorldActionModel
 from wavego.predictor.tensors import batch_inputs
@@ -56,8 +58,11 @@ class OfflineReport:
     r2_wz: float
     repeat_r2_vx: float  # "repeat the previous expert action"
     repeat_r2_wz: float
+    repeat_exec_r2_vx: float  # "repeat the previous executed command" (a model input)
+    repeat_exec_r2_wz: float
     swap_node: SwapEffect | None  # None: no sample with a node
     swap_goal: SwapEffect
+    swap_goal_last: SwapEffect | None  # the goal swap where the next node is the goal
     latent_std: float
     disagreement_auc: float | None  # None: no failure (or only failures) in the sample
     failures: int
@@ -140,30 +145,38 @@ def evaluate(model: WorldActionModel, data: ShardDataset, rng: np.random.Generat
              samples: int = 2000, batch_size: int = 64) -> OfflineReport:
     """The module docstring's figures on ``samples`` anchors of ``data`` (uniform)."""
     model.eval()
-    anchors = np.sort(rng.choice(len(data), size=min(samples, len(data)), replace=False))
+    # random order: each batch mixes episodes, so every sample has swap partners
+    anchors = rng.choice(len(data), size=min(samples, len(data)), replace=False)
     prev = _previous_label(data, anchors)
     fail = _failure_soon(data, anchors)
-    ys, ps, lat, dis = [], [], [], []
+    ys, ps, lat, dis, execs = [], [], [], [], []
     node_fx: list[SwapEffect] = []
     goal_fx: list[SwapEffect] = []
+    last_fx: list[SwapEffect] = []
     for lo in range(0, len(anchors), batch_size):
         batch = data.batch(anchors[lo: lo + batch_size])
         out = model(batch_inputs(batch))
         ps.append(model.denorm_action(out.act_mean)[:, 0].numpy())
         ys.append(batch.target_action[:, 0])
+        execs.append(batch.past_actions[:, -1])
         lat.append(out.latent[:, 0].mean(dim=1).numpy())  # (B, D) ensemble mean of ẑ_{t+1}
         dis.append(out.latent[:, :FAIL_STEPS].var(dim=2).mean(dim=(1, 2)).numpy())
         if len(np.unique(batch.episode)) > 1:
             goal_fx.append(swap_effect(model, batch, "goal_rgb"))
-            has_node = batch.node[:, -1] == 0
+            has_node = batch.node[:, NODE_ABSENT] == 0
             if has_node.sum() > 1 and len(np.unique(batch.episode[has_node])) > 1:
                 node_fx.append(swap_effect(model, batch.take(np.flatnonzero(has_node)),
                                            "node"))
-    y, p = np.concatenate(ys), np.concatenate(ps)
+            last = np.flatnonzero(batch.node[:, NODE_LAST] == 1)
+            if len(np.unique(batch.episode[last])) > 1:
+                last_fx.append(swap_effect(model, batch.take(last), "goal_rgb"))
+    y, p, ex = np.concatenate(ys), np.concatenate(ps), np.concatenate(execs)
     return OfflineReport(
         samples=len(anchors), r2_vx=r2(y[:, 0], p[:, 0]), r2_wz=r2(y[:, 2], p[:, 2]),
         repeat_r2_vx=r2(y[:, 0], prev[:, 0]), repeat_r2_wz=r2(y[:, 2], prev[:, 2]),
+        repeat_exec_r2_vx=r2(y[:, 0], ex[:, 0]), repeat_exec_r2_wz=r2(y[:, 2], ex[:, 2]),
         swap_node=_mean(node_fx) if node_fx else None, swap_goal=_mean(goal_fx),
+        swap_goal_last=_mean(last_fx) if last_fx else None,
         latent_std=float(np.concatenate(lat).std(axis=0).mean()),
         disagreement_auc=auc(np.concatenate(dis), fail), failures=int(fail.sum()))
 

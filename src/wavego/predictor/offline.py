@@ -29,6 +29,7 @@ import sys
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import torch
@@ -94,7 +95,10 @@ def _actions(model: WorldActionModel, batch: Batch) -> np.ndarray:
     return act
 
 
-def swap_effect(model: WorldActionModel, batch: Batch, field: str) -> SwapEffect:
+Swapped = Literal["node", "goal_rgb"]
+
+
+def swap_effect(model: WorldActionModel, batch: Batch, field: Swapped) -> SwapEffect:
     """Effect of replacing ``field`` ("node" or "goal_rgb") by another episode's."""
     perm = other_episode(batch.episode)
     swapped = replace(batch, **{field: getattr(batch, field)[perm]})

@@ -262,7 +262,10 @@ def _header(res: Results, quick: bool, workers: int | None, backend: str, argv: 
            f"{t['load_avg_end']:.1f} at its end on {os.cpu_count()} cores" if "load_avg_start" in t
            else "") + ".", "",
         "Absolute numbers come from our MuJoCo benchmark, not the paper's simulator; each "
-        "claim is judged on our paired episodes whatever the outcome.", ""]
+        "claim is judged on our paired episodes whatever the outcome.", "",
+        "Setting of every table: **route memory** (the default; a prior traversal of each "
+        "scene gives the next subgoal, localised on from drifting odometry: docs/route.md and "
+        "docs/evaluation.md, \"Settings\").", ""]
     return "\n".join(lines)
 
 

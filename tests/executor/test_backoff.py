@@ -74,3 +74,19 @@ def test_clearing_moves_can_be_switched_off() -> None:
                  task_state=initial_task_state(None), config=cfg)
     drive_plant(rt, bot, 120)
     assert rt.counters.clearing_moves == 0 and rt.counters.postures_dispatched == 0
+
+
+def test_no_clearing_move_runs_on_stale_sensing() -> None:
+    # the LiDAR freezes before the gate refuses the event: the planned clearing move must stop
+    # with stale_sensing instead of driving on the old scan
+    bot = PointBot(obstacles=[Disc(0.5 + HL + 0.02, 0.0, 0.5)], freeze_lidar_after=0.3)
+    pred = ConstPredictor((0.0, 0.0, 0.0), event_at=0, event_height=0.31)
+    rt = Runtime(predictor=pred, risk=ZeroRisk(), selector=FixedK(16), goal_image=goal_image(),
+                 task_state=initial_task_state(None), config=RuntimeConfig())
+    drive_plant(rt, bot, 120)
+    recs = rt.audit.records  # type: ignore[attr-defined]
+    max_age = RuntimeConfig().freshness.max_lidar_age
+    for r in recs:
+        if r.note.startswith("clearing move ("):
+            assert r.obs.t - r.obs.lidar_stamp <= max_age + 1e-9
+    assert all(abs(v) < 1e-9 for _, v3 in bot.applied if _ > 0.5 for v in v3)

@@ -412,14 +412,16 @@ class Runtime:
             self._clearing = None
             self._drop_predictions(c.reason)
             return self._new_stop(obs, VetoCode.OK, "clearing move done")
-        blocked = self._clearance.emergency(obs, drive) or not self._clearance.swept_clear(
-            obs, drive, left)
-        if blocked or obs.mode not in self.robot.limits or not self.robot.limits[
-                obs.mode].admits(drive):
+        stale = not fresh(obs, self.config.freshness)
+        blocked = stale or self._clearance.emergency(obs, drive) or not (
+            self._clearance.swept_clear(obs, drive, left)
+            and self.robot.limits[obs.mode].admits(drive))
+        if blocked:
+            veto = VetoCode.STALE_SENSING if stale else VetoCode.CLEARANCE
             self._clearing = None
-            self._drop_predictions(VetoCode.CLEARANCE)
-            return self._new_stop(obs, VetoCode.CLEARANCE, "clearing move blocked",
-                                  gamma=GateOutcome(clear=False))
+            self._drop_predictions(veto)
+            return self._new_stop(obs, veto, "clearing move stopped",
+                                  gamma=GateOutcome(fresh=not stale, clear=stale))
         if c.command is None:
             c.ends_at = obs.t + c.plan.duration
             c.command = Command(kind=CommandKind.DRIVE, drive=drive, stamp=obs.t,

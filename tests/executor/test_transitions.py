@@ -69,8 +69,21 @@ def test_failed_transition_is_counted_apart_from_rejections() -> None:
     pred = ConstPredictor((0.0, 0.0, 0.0), event_at=0, event_mode=Mode.WHEEL)
     bot = PointBot(mode_fails=True)
     rt = run(pred, bot, 120)
-    assert rt.counters.transitions_failed >= 1
-    assert rt.counters.transitions_rejected == 0
+    assert rt.counters.transitions_failed == 1  # dispatched once, not confirmed
+    # ... and not retried from where it failed: every later proposal is refused by g^valid
+    refused = [r for r in rt.audit.records  # type: ignore[attr-defined]
+               if r.rejected and r.kind is CommandKind.MODE]
+    assert refused and all(r.veto is VetoCode.GATE_VALID for r in refused)
+    assert rt.counters.transitions_rejected == len(refused)
+
+
+def test_a_failed_mode_change_is_tried_again_once_the_robot_has_moved() -> None:
+    # a stand-up that struck a barrier is not retried from under it; after 0.3 m it may be
+    pred = ConstPredictor((0.2, 0.0, 0.0), event_at=4, event_mode=Mode.WHEEL)
+    bot = PointBot(mode_fails=True)
+    rt = run(pred, bot, 400)
+    assert rt.counters.transitions_failed >= 2  # tried again after driving on
+    assert rt.counters.transitions_dispatched >= 2
 
 
 def test_posture_event_is_gated_and_confirmed() -> None:

@@ -125,6 +125,9 @@ class GateConfig:
     min_goal_confidence: float = 0.6  # goal: κ for task transitions
     min_goal_evidence: float = 1.0  # goal: s for task transitions
     height_tolerance: float = 0.02  # m: posture confirmed / posture event threshold
+    # m the robot must move before a mode change that failed is tried again (g^valid): a
+    # stand-up that struck a barrier is not retried from under it (route_v1: 11 in a row)
+    retry_distance: float = 0.3
 
     def __post_init__(self) -> None:
         _check_positive(self)

@@ -90,6 +90,19 @@ class TransitionGate:
         self._robot = robot
         self._cfg = cfg
         self._clearance = clearance
+        self._failed: tuple[Mode, Mode] | None = None  # the last mode change that failed
+        self._moved = 0.0  # m travelled since (integrated from proprioception)
+        self._last_t: float | None = None
+
+    def observe(self, obs: Observation) -> None:
+        """Integrate the distance travelled since the last failed mode change (every tick)."""
+        if self._last_t is not None and self._failed is not None:
+            self._moved += obs.proprio.planar_speed * max(obs.t - self._last_t, 0.0)
+        self._last_t = obs.t
+
+    def note_failed(self, src: Mode, dst: Mode) -> None:
+        """A dispatched ``src`` → ``dst`` change was not confirmed: not again from here."""
+        self._failed, self._moved = (src, dst), 0.0
 
     def evaluate(
         self,
@@ -114,7 +127,9 @@ class TransitionGate:
         clear = self._clearance.ring_clear(obs, cfg.clearance)
         goal = goal_factor(task, kind, target_mode, target_height, current_height,
                            terminal_mode, cfg, suspended)
-        valid = self._valid(obs, kind, target_mode, target_height)
+        retry_too_soon = (kind is CommandKind.MODE and self._failed == (p.mode, target_mode)
+                          and self._moved < cfg.retry_distance)
+        valid = self._valid(obs, kind, target_mode, target_height) and not retry_too_soon
         return GateOutcome(fresh, stable, clear, goal, valid)
 
     def _valid(self, obs: Observation, kind: CommandKind, target_mode: Mode | None,

@@ -197,6 +197,7 @@ class Runtime:
         if self._height is None:
             self._height = obs.proprio.body_height
         self._checks.observe(obs)
+        self._gate.observe(obs)
         refused = self._tasks.update(obs)
         if refused is not None:
             self._write(obs, _RecordSpec(CommandKind.STOP, True, VetoCode.TASKSTATE_MALFORMED,
@@ -370,6 +371,8 @@ class Runtime:
                 VetoCode.POSTURE_FAILED)
             if c.kind is CommandKind.MODE:
                 self.counters.transitions_failed += 1
+                if c.mode is not None:
+                    self._gate.note_failed(c.start_mode, c.mode)
             self._new_stop(obs, veto, "event not confirmed")
         return True
 

@@ -29,8 +29,11 @@ wavego train --config configs/predictor_route_dagger.json \
   --out runs/predictor/route_dagger1 --threads "$T" --no-progress
 python -m wavego.predictor.offline --ckpt runs/predictor/route_dagger1 \
   --data data/route_calib --all --json runs/predictor/route_dagger1/offline.json
+# the shipped stage is chosen in closed loop on the calib split (docs/predictor.md): on this
+# chain's first run route_v1 beat route_dagger1 there (20 % against 10 % of 20 episodes)
 if [ "${SHIP:-0}" = "1" ]; then
+  S=${SHIP_STAGE:-route_v1}
   mkdir -p checkpoints/predictor
-  cp runs/predictor/route_dagger1/{config.json,manifest.json,model.safetensors,curves.png} \
+  cp runs/predictor/"$S"/{config.json,manifest.json,model.safetensors,curves.png} \
     checkpoints/predictor/
 fi

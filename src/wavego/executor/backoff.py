@@ -68,9 +68,8 @@ def plan_clearing(px: F64, py: F64, half_length: float, half_width: float,
     for k in range(_DIRECTIONS):
         ang = 2.0 * math.pi * k / _DIRECTIONS
         ux, uy = round(math.cos(ang), 12), round(math.sin(ang), 12)
-        drive = limits.clip((cfg.speed * ux, cfg.speed * uy, 0.0))
-        if not limits.admits(drive) or abs(drive[0] - cfg.speed * ux) > 1e-9 or abs(
-                drive[1] - cfg.speed * uy) > 1e-9:
+        drive = (cfg.speed * ux, cfg.speed * uy, 0.0)
+        if not limits.admits(drive):
             continue  # a masked or limited channel: this mode cannot move that way
         # (S, P) the points as seen after moving d along u
         gaps = ring_gaps(px[None, :] - steps[:, None] * ux, py[None, :] - steps[:, None] * uy,

@@ -75,6 +75,16 @@ def build_steps(pred: Prediction, k: int, mode: Mode, height: float, tol: float)
     return steps
 
 
+def queued_drives(steps: list[PrefixStep], index: int) -> tuple[Drive, ...]:
+    """The drive commands after step ``index``, up to the prefix's end or its event."""
+    out = []
+    for step in steps[index + 1:]:
+        if step.kind is not CommandKind.DRIVE:
+            break
+        out.append(step.drive)
+    return tuple(out)
+
+
 def fresh(obs: Observation, cfg: FreshnessConfig) -> bool:
     """True when every sensor's latest data is young enough."""
     rgbd, lidar, proprio = obs.ages()

@@ -80,7 +80,7 @@ class HeuristicRiskEstimator:
         # a step that holds still does what K = 0 (stop and re-sense) would do: proximity
         # and dynamic hazard count on the steps that move, so waiting beside a wall or for
         # a mover to pass is not itself a risk that keeps K = 0 for ever
-        moving = _moving(prediction.action, w.step_dt)
+        moving = _moving(prediction.action, w.step_dt, self._half_length)
         dynamic = prediction.extra.get("dynamic")
         if dynamic is not None:
             hazard += w.dynamic * np.clip(dynamic, 0.0, None) * moving
@@ -112,7 +112,7 @@ class HeuristicRiskEstimator:
 _STILL_M = 1e-3  # m (and rad at the footprint's half length) a step moves at most to count still
 
 
-def _moving(action: F64, dt: float, half_length: float = 0.35) -> F64:
+def _moving(action: F64, dt: float, half_length: float) -> F64:
     """(H,) 1.0 where a step moves the body (translation, or rotation at the footprint's
     end) by more than `_STILL_M`, else 0.0."""
     travel = np.hypot(action[:, 0], action[:, 1]) * dt + np.abs(action[:, 2]) * dt * half_length

@@ -33,7 +33,7 @@ from wavego.executor.config import RuntimeConfig
 from wavego.executor.counters import Counters
 from wavego.executor.gate import GateOutcome, TransitionGate
 from wavego.executor.ids import IdCounter
-from wavego.executor.prefix import PrefixStep, build_steps, fresh, prefix_validity
+from wavego.executor.prefix import PrefixStep, build_steps, fresh, prefix_validity, queued_drives
 from wavego.executor.protocols import (
     Action4,
     Plant,
@@ -188,7 +188,7 @@ class Runtime:
         if cur.kind is not CommandKind.DRIVE:
             return ()
         left = (timing.ticks_per_step - p.ticks) * timing.tick
-        return ((cur.drive, left), *((d, step_s) for d in _queued_drives(p)))
+        return ((cur.drive, left), *((d, step_s) for d in queued_drives(p.steps, p.index)))
 
     # ------------------------------------------------------------ the tick
 
@@ -254,7 +254,8 @@ class Runtime:
             return self._cancel(obs, VetoCode.ESTOP, GateOutcome(clear=False))
         gamma = GateOutcome()
         if self.config.interruption:
-            queue = _queued_drives(p) if self.config.clearance.prefix_lookahead else ()
+            lookahead = self.config.clearance.prefix_lookahead
+            queue = queued_drives(p.steps, p.index) if lookahead else ()
             inp = CheckInput(drive=drive, previous=p.previous,
                              hold_left=(timing.ticks_per_step - p.ticks) * timing.tick,
                              held_for=p.ticks * timing.tick, offset=step.offset,
@@ -581,16 +582,6 @@ class Runtime:
         self._renew = (obs.rgbd_stamp, obs.lidar_stamp)
         self._write(obs, _RecordSpec(CommandKind.DRIVE, True, veto, prediction=pred,
                                      selection=sel, note=note[:300]))
-
-
-def _queued_drives(p: _Prefix) -> tuple[Drive, ...]:
-    """The drive commands after the current one, up to the prefix's end or its event."""
-    out = []
-    for step in p.steps[p.index + 1:]:
-        if step.kind is not CommandKind.DRIVE:
-            break
-        out.append(step.drive)
-    return tuple(out)
 
 
 def drive_plant(runtime: Runtime, plant: Plant, ticks: int) -> Observation:

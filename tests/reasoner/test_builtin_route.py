@@ -11,7 +11,7 @@ from wavego.executor import ReasonerContext
 from wavego.reasoner import BuiltinReasoner, initial_task_state
 from wavego.robot_spec import Mode
 from wavego.route.tracker import RouteFix
-from wavego.types import U8, NodeRef, Observation, Proprio, Subgoal, TaskState
+from wavego.types import NodeRef, Observation, Proprio, Subgoal, TaskState
 
 GOAL = np.full((8, 8, 3), 200, np.uint8)
 
@@ -33,7 +33,7 @@ class FakeRoute:
                             progress=0.1, distance=0.5)
         self.calls = 0
 
-    def locate(self, rgb: U8 | None = None) -> RouteFix:
+    def locate(self, observation: Observation | None = None) -> RouteFix:
         self.calls += 1
         return self.fix
 

@@ -540,7 +540,7 @@ class _Route:
         self.fix = RouteFix(index=4, dx=0.4321, dy=-0.0567, dyaw=0.1234, mode=Mode.WALK,
                             last=False, progress=0.3756, distance=0.436)
 
-    def locate(self, rgb: Any = None) -> Any:
+    def locate(self, observation: Any = None) -> Any:
         return self.fix
 
 

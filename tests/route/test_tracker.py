@@ -135,7 +135,7 @@ def test_live_route_start_node_and_corrector_hook() -> None:
     tracker = RouteTracker(route, corrector=Skip())
     live = LiveRoute(tracker, lambda: (0.0, 0.0, 0.0))
     assert live.start_node().index == 1
-    assert live.locate(np.zeros((4, 4, 3), np.uint8)).index == 3  # inside the window: taken
+    assert tracker.update((0.0, 0.0, 0.0), np.zeros((4, 4, 3), np.uint8)).index == 3  # taken
 
 
 def test_bad_tracker_config_names_the_field() -> None:

@@ -17,7 +17,9 @@ Route setting (``route=``, a `wavego.route.tracker.LiveRoute` or anything with i
 odometry, so it reads it through the route source) and c_t carries the next node
 (`TaskState.next_node`); p is route progress; goal evidence counts only once the next node is
 the route's last (the goal) or less than ``route_goal_window`` of route is left (odometry
-drift), so a look-alike room on the way cannot stop the robot. Then:
+drift), so a look-alike room on the way cannot stop the robot; once the tracker has
+registered the goal node on a LiDAR scan (`RouteFix.registered`) the evidence is the measured
+distance instead (within ``registered_radius``: 1, else 0). Then:
 explore (following the route) → approach as soon as the goal is near (as above) → stop on the
 goal evidence as above (the terminal-event head's cue, when the predictor has one) → as
 above. There is no approach → explore: the route, not the view, says where the goal is.
@@ -66,6 +68,12 @@ class BuiltinReasonerConfig:
     # goal (docs/route.md), so a robot standing on the goal can still be "one node short":
     # the reference predictor stood 2-4 cm from 5 id goals for the whole timeout
     route_goal_window: float = 1.5
+    # route setting, once the tracker has matched the goal node to a LiDAR scan
+    # (`RouteFix.registered`): the goal region is reached when the goal node is this close —
+    # a measured distance (registration errs by ~1-2 cm, docs/route.md) replaces the cue.
+    # The goal region's 0.5 m less a margin, as the reference predictor's privileged cue:
+    # at 0.3 the reference stood 0.37-0.41 m from 3 of 12 id goals (clutter) for the timeout
+    registered_radius: float = 0.45
 
     def __post_init__(self) -> None:
         if not 0.0 < self.approach_similarity <= self.goal_similarity <= 1.0:
@@ -74,7 +82,8 @@ class BuiltinReasonerConfig:
                               "need 0 < approach <= goal <= 1")
         if not 0.0 <= self.evidence_decay < 1.0:
             raise ConfigError("evidence_decay", self.evidence_decay, "must lie in [0, 1)")
-        for name in ("min_evidence", "lost_evidence", "stop_speed", "route_goal_window"):
+        for name in ("min_evidence", "lost_evidence", "stop_speed", "route_goal_window",
+                     "registered_radius"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(name, value, "must be positive")
@@ -90,7 +99,7 @@ class BuiltinReasoner:
 
     def update(self, context: ReasonerContext) -> TaskState:
         if self.route is not None:
-            return self._update_on_route(context, self.route.locate(context.observation.rgb))
+            return self._update_on_route(context, self.route.locate(context.observation))
         cfg = self.config
         obs, prev = context.observation, context.previous
         chain = task_chain(context.terminal_mode)
@@ -118,7 +127,10 @@ class BuiltinReasoner:
         chain = task_chain(context.terminal_mode)
         subgoal = prev.subgoal if prev.dependencies == chain else Subgoal.EXPLORE
         near = fix.last or fix.remaining <= cfg.route_goal_window
-        sim = self._goal_evidence(context) if near else 0.0
+        if fix.registered and fix.last:  # the goal's position is measured
+            sim = 1.0 if fix.distance <= cfg.registered_radius else 0.0
+        else:
+            sim = self._goal_evidence(context) if near else 0.0
         if sim >= cfg.approach_similarity:
             evidence = prev.evidence + sim
         else:

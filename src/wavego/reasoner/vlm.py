@@ -302,7 +302,7 @@ class VLMReasoner:
                            f"{self.tokens_spent} tokens spent; a request may need "
                            f"max_tokens={cfg.max_tokens} more")
         chain = ctx.previous.dependencies or task_chain(ctx.terminal_mode)
-        fix = self.route.locate(ctx.observation.rgb) if self.route is not None else None
+        fix = self.route.locate(ctx.observation) if self.route is not None else None
         reply = self._exchange(self._body(ctx, chain, fix), start)
         try:
             doc = reply.json()

@@ -13,9 +13,17 @@ required mode, whether it is the last), route progress p ∈ [0, 1] (the arc len
 robot's projection onto the current stretch over the route's length; never decreasing) and
 the distance to the next node.
 
-Image correction is a hook, not built: a `NodeCorrector` may propose a node index from the
-current camera frame (a learned temporal-distance or place-recognition head); the tracker
-accepts a proposal only inside its forward window.
+Registration (`wavego.route.register`) corrects the odometry with what the robot senses: the
+next node's depth image is aligned with the live LiDAR scan, and an unambiguous match moves
+the whole route (a rigid correction, route frame → odometry frame) so that node sits where the
+scan says. On the way it runs once per `TrackerConfig.register_every` metres travelled; once
+less than `register_goal` of route is left it registers the goal node at every update, and
+from the first goal match on the fix says ``registered`` — its distance to the goal is then a
+measurement, not dead reckoning (the reasoner stops on it).
+
+A second hook, not built: a `NodeCorrector` may propose a node index from the current camera
+frame (a learned temporal-distance or place-recognition head); the tracker accepts a proposal
+only inside its forward window.
 """
 
 from __future__ import annotations
@@ -31,9 +39,30 @@ from wavego._angles import wrap
 from wavego.errors import ConfigError
 from wavego.robot_spec import Mode
 from wavego.route.memory import Route
-from wavego.types import U8, NodeRef
+from wavego.route.register import (
+    DEFAULT_REGISTER,
+    RegisterConfig,
+    register,
+    scan_points,
+    view_points,
+)
+from wavego.types import F32, F64, U8, NodeRef, Observation
 
 Pose = tuple[float, float, float]
+Scan = tuple[F32, float]  # LiDAR ranges and the range that means "no hit"
+
+
+def compose(a: Pose, b: Pose) -> Pose:
+    """Pose ``b`` given in the frame of ``a``, in ``a``'s parent frame."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap(a[2] + b[2]))
+
+
+def relative(a: Pose, b: Pose) -> Pose:
+    """Pose ``b`` in the frame of ``a`` (both in the same parent frame)."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    ex, ey = b[0] - a[0], b[1] - a[1]
+    return (c * ex + s * ey, -s * ex + c * ey, wrap(b[2] - a[2]))
 
 
 @dataclass(frozen=True)
@@ -43,9 +72,12 @@ class TrackerConfig:
     reach: float = 0.3  # within this of the next node: reached
     corridor: float = 1.0  # "passed" counts only this close to the route sideways
     window: int = 4  # nodes ahead searched per update
+    register: RegisterConfig | None = DEFAULT_REGISTER  # None: odometry alone
+    register_every: float = 1.0  # m travelled between registrations on the way
+    register_goal: float = 2.0  # m of route left: register the goal node at every update
 
     def __post_init__(self) -> None:
-        for name in ("reach", "corridor"):
+        for name in ("reach", "corridor", "register_every", "register_goal"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or not (
                     math.isfinite(value) and value > 0):
@@ -70,6 +102,7 @@ class RouteFix:
     progress: float  # route progress in [0, 1]
     distance: float  # to the next node, m
     remaining: float = math.inf  # m of route left beyond the robot's projection onto it
+    registered: bool = False  # the goal node has been matched to a scan: the pose is measured
 
     def node_ref(self) -> NodeRef:
         """The next node as c_t carries it (`wavego.types.TaskState.next_node`)."""
@@ -85,9 +118,10 @@ class NodeCorrector(Protocol):
 
 class RouteSource(Protocol):
     """Where the robot is on its route memory now: what a reasoner in the route setting
-    holds (`LiveRoute`, or a test's scripted source)."""
+    holds (`LiveRoute`, or a test's scripted source); ``observation`` (camera, LiDAR) feeds
+    registration and the corrector."""
 
-    def locate(self, rgb: U8 | None = None) -> RouteFix: ...
+    def locate(self, observation: Observation | None = None) -> RouteFix: ...
 
 
 class RouteTracker:
@@ -101,9 +135,20 @@ class RouteTracker:
         self.index = min(1, route.n - 1)  # the robot starts on node 0
         self._progress = 0.0
         self.fix: RouteFix | None = None
+        self.correction: Pose = (0.0, 0.0, 0.0)  # route frame -> odometry frame
+        self.poses: F64 = np.array(route.poses)  # the nodes in the odometry frame, corrected
+        self.registered = False
+        self.attempts = 0  # registrations tried
+        self.matches = 0  # and accepted
+        self._views: dict[int, F64] = {}
+        self._last_try: Pose | None = None
 
-    def update(self, pose: Pose, rgb: U8 | None = None) -> RouteFix:
-        """Advance on ``pose`` (odometry frame) and answer; ``rgb`` feeds the corrector."""
+    def update(self, pose: Pose, rgb: U8 | None = None, scan: Scan | None = None
+               ) -> RouteFix:
+        """Advance on ``pose`` (odometry frame) and answer; ``rgb`` feeds the corrector,
+        ``scan`` registration."""
+        if scan is not None and self.config.register is not None:
+            self._register(pose, scan, self.config.register)
         self.index = self._advance(pose)
         if self.corrector is not None and rgb is not None:
             proposal = self.corrector.propose(self.route, self.index, rgb)
@@ -112,6 +157,37 @@ class RouteTracker:
                 self.index = proposal
         self.fix = self._answer(pose)
         return self.fix
+
+    def _register(self, pose: Pose, scan: Scan, config: RegisterConfig) -> None:
+        """Match a node against ``scan`` when due; on a match, move the route onto it."""
+        r = self.route
+        near_goal = self.fix is not None and self.fix.remaining <= self.config.register_goal
+        j = r.n - 1 if near_goal else self.index
+        if not near_goal and self._last_try is not None and math.dist(
+                pose[:2], self._last_try[:2]) < self.config.register_every:
+            return
+        self._last_try = pose
+        node = (float(self.poses[j, 0]), float(self.poses[j, 1]), float(self.poses[j, 2]))
+        if j not in self._views:
+            self._views[j] = view_points(r.depth[j], config=config)
+        self.attempts += 1
+        match = register(self._views[j], scan_points(scan[0], scan[1], config),
+                         relative(pose, node), config)
+        if match is None:
+            return
+        self.matches += 1
+        seen = compose(pose, (match.dx, match.dy, match.dyaw))  # the node, odometry frame
+        p = r.poses[j]
+        self.correction = compose(seen, relative((float(p[0]), float(p[1]), float(p[2])),
+                                                 (0.0, 0.0, 0.0)))
+        cx, cy, cyaw = self.correction
+        c, s = math.cos(cyaw), math.sin(cyaw)
+        out = np.empty_like(r.poses)
+        out[:, 0] = cx + c * r.poses[:, 0] - s * r.poses[:, 1]
+        out[:, 1] = cy + s * r.poses[:, 0] + c * r.poses[:, 1]
+        out[:, 2] = np.arctan2(np.sin(r.poses[:, 2] + cyaw), np.cos(r.poses[:, 2] + cyaw))
+        self.poses = out
+        self.registered = self.registered or j == r.n - 1
 
     def _advance(self, pose: Pose) -> int:
         r, cfg = self.route, self.config
@@ -127,7 +203,7 @@ class RouteTracker:
         """Reached node ``j``, or passed it: beyond it along the stretch into it, no further
         than the stretch out of it, inside the corridor, heading the route's way (so a route
         that doubles back next to itself does not count as passed from the other leg)."""
-        p = self.route.poses
+        p = self.poses
         x, y, yaw = pose
         nx, ny = float(p[j, 0]), float(p[j, 1])
         if math.hypot(x - nx, y - ny) <= self.config.reach:
@@ -147,7 +223,7 @@ class RouteTracker:
         r = self.route
         i = self.index
         x, y, yaw = pose
-        nx, ny, nyaw = (float(v) for v in r.poses[i])
+        nx, ny, nyaw = (float(v) for v in self.poses[i])
         c, s = math.cos(yaw), math.sin(yaw)
         ex, ey = nx - x, ny - y
         reached = self._reached_arc(pose)
@@ -155,7 +231,8 @@ class RouteTracker:
         return RouteFix(index=i, dx=c * ex + s * ey, dy=-s * ex + c * ey,
                         dyaw=wrap(nyaw - yaw), mode=r.modes[i], last=i == r.n - 1,
                         progress=min(max(self._progress, 0.0), 1.0),
-                        distance=math.hypot(ex, ey), remaining=max(r.length - reached, 0.0))
+                        distance=math.hypot(ex, ey), remaining=max(r.length - reached, 0.0),
+                        registered=self.registered)
 
     def _reached_arc(self, pose: Pose) -> float:
         """Arc length of the robot's projection onto the stretch into the next node."""
@@ -163,7 +240,7 @@ class RouteTracker:
         i = self.index
         if i == 0:
             return 0.0
-        a, b = r.poses[i - 1, :2], r.poses[i, :2]
+        a, b = self.poses[i - 1, :2], self.poses[i, :2]
         seg = b - a
         length = float(np.hypot(*seg))
         if length < 1e-6:
@@ -180,9 +257,13 @@ class LiveRoute:
         self.tracker = tracker
         self._odometry = odometry
 
-    def locate(self, rgb: U8 | None = None) -> RouteFix:
-        """Update the tracker on the odometry now and answer."""
-        return self.tracker.update(self._odometry(), rgb)
+    def locate(self, observation: Observation | None = None) -> RouteFix:
+        """Update the tracker on the odometry now (and ``observation``'s camera and LiDAR)
+        and answer."""
+        if observation is None:
+            return self.tracker.update(self._odometry())
+        return self.tracker.update(self._odometry(), observation.rgb,
+                                   (observation.lidar, observation.lidar_max_range))
 
     def start_node(self) -> NodeRef:
         """The next node now, e.g. before the robot has moved (the initial task state)."""

@@ -1,0 +1,205 @@
+"""Node registration: where a route node is *now*, from its depth image and the live LiDAR.
+
+Odometry alone puts a route node 0.3-0.8 m off by the goal (both the teach run and the robot
+drift; docs/route.md), more than the 0.5 m goal region allows. Visual teach-and-repeat closes
+that gap by matching what the robot senses against what was recorded at the node. Here the
+node's depth image is back-projected through the camera mount (`robot_spec.CameraMount`) into
+points on the horizontal plane through the camera — only pixels whose ray lies within
+`RegisterConfig.band_deg` of horizontal, so the points sit at about the LiDAR's height — and
+those points are aligned with the current 360° LiDAR scan by trimmed point-to-point ICP in
+2-D, started from the odometry estimate and from a small grid of offsets around it.
+
+A match counts only when it is unambiguous: enough node points, a large share of them within
+`inlier_m` of a scan point after alignment, and no alternative start that fits about as well
+somewhere else (`ambiguity_m`). The answer is the node's pose in the robot's body frame.
+
+Nearest neighbours from scipy's k-d tree (the route layer is not the executor's: `import
+wavego.executor` still needs numpy alone).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from wavego._angles import wrap
+from wavego.errors import ConfigError, ShapeError
+from wavego.robot_spec import DEFAULT_ROBOT, CameraMount
+from wavego.types import F32, F64
+
+Pose = tuple[float, float, float]
+
+
+def _positive(name: str, value: object) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not (
+            math.isfinite(value) and value > 0):
+        raise ConfigError(name, value, "must be a finite number > 0")
+
+
+@dataclass(frozen=True)
+class RegisterConfig:
+    """Thresholds of node registration (metres, radians, shares)."""
+
+    band_deg: float = 3.0  # node-image pixels whose ray lies this close to horizontal
+    max_range: float = 6.0  # points further than this (either side) are not used
+    min_points: int = 30  # node points needed to try
+    iterations: int = 25  # ICP iterations per start
+    trim: float = 0.8  # share of closest pairs kept in each ICP step
+    inlier_m: float = 0.06  # a node point within this of a scan point fits
+    min_inlier_share: float = 0.6  # of node points, for a match to count
+    search_xy: float = 0.4  # m: grid of starts at 0, ±search_xy around the estimate
+    # rad: starts also at ±search_yaw around the estimate's heading (0: its heading only; 2-D
+    # ICP pulls a heading error of 0.1 rad in by itself, and each value triples the cost)
+    search_yaw: float = 0.0
+    max_shift: float = 1.2  # m: a match further than this from the estimate is refused
+    ambiguity_m: float = 0.25  # another start this far off fitting nearly as well: refused
+    ambiguity_share: float = 0.05  # "nearly as well": inlier share within this
+
+    def __post_init__(self) -> None:
+        for name in ("band_deg", "max_range", "inlier_m", "search_xy", "max_shift",
+                     "ambiguity_m"):
+            _positive(name, getattr(self, name))
+        if isinstance(self.search_yaw, bool) or not isinstance(self.search_yaw, int | float) \
+                or not (math.isfinite(self.search_yaw) and self.search_yaw >= 0):
+            raise ConfigError("search_yaw", self.search_yaw, "must be a finite number >= 0")
+        for name in ("min_points", "iterations"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ConfigError(name, v, "must be an integer >= 1")
+        for name in ("trim", "min_inlier_share"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not 0.0 < v <= 1.0:
+                raise ConfigError(name, v, "must lie in (0, 1]")
+        if not 0.0 <= self.ambiguity_share < 1.0:
+            raise ConfigError("ambiguity_share", self.ambiguity_share, "must lie in [0, 1)")
+
+
+DEFAULT_REGISTER = RegisterConfig()
+
+
+@dataclass(frozen=True)
+class Registration:
+    """A node's pose in the robot's body frame, as the scan says, and how well it fits."""
+
+    dx: float
+    dy: float
+    dyaw: float
+    inlier_share: float
+    n_points: int
+
+
+def view_points(depth: F32, mount: CameraMount = DEFAULT_ROBOT.camera,
+                config: RegisterConfig = DEFAULT_REGISTER) -> F64:
+    """(M, 2) points (x forward, y left, m) in the body frame of the pose a depth image was
+    taken from: pixels whose ray lies within ``band_deg`` of horizontal, hits only."""
+    d = np.asarray(depth)
+    if d.ndim != 2:
+        raise ShapeError("depth", d.shape, "must be (H, W)")
+    h, w = d.shape
+    f = (w / 2) / math.tan(math.radians(mount.hfov_deg) / 2)
+    u = (np.arange(w) + 0.5 - w / 2) / f  # right of the image: -y
+    v = (np.arange(h) + 0.5 - h / 2) / f  # down the image: -z
+    p = math.radians(mount.pitch_deg)
+    # camera axes in the body frame: forward pitched down by p
+    fwd = np.array([math.cos(p), 0.0, -math.sin(p)])
+    up = np.array([math.sin(p), 0.0, math.cos(p)])
+    uu, vv = np.meshgrid(u, v)
+    # un-normalised ray (length 1 along the optical axis): fwd - u*left - v*up
+    rays = (fwd[None, None, :] - uu[..., None] * np.array([0.0, 1.0, 0.0])
+            - vv[..., None] * up[None, None, :])
+    elevation = np.arctan2(rays[..., 2], np.hypot(rays[..., 0], rays[..., 1]))
+    band = np.abs(elevation) <= math.radians(config.band_deg)
+    z = d.astype(np.float64)
+    pts = rays * z[..., None]  # z-depth times a ray whose optical-axis component is 1
+    x = pts[..., 0] + mount.offset[0]
+    y = pts[..., 1] + mount.offset[1]
+    ok = band & np.isfinite(z) & (z > 0.05) & (np.hypot(x, y) <= config.max_range)
+    return np.stack([x[ok], y[ok]], axis=1)
+
+
+def scan_points(ranges: F32, max_range: float, config: RegisterConfig = DEFAULT_REGISTER
+                ) -> F64:
+    """(N, 2) points of a 360° scan (beam i at 2πi/N counter-clockwise from body +x), hits
+    within ``config.max_range`` only."""
+    r = np.asarray(ranges, dtype=np.float64)
+    if r.ndim != 1 or r.size < 1:
+        raise ShapeError("lidar", r.shape, "must be (N,) with N >= 1")
+    a = 2.0 * np.pi * np.arange(r.size) / r.size
+    ok = np.isfinite(r) & (r < max_range - 1e-6) & (r <= config.max_range) & (r > 0.02)
+    return np.stack([r[ok] * np.cos(a[ok]), r[ok] * np.sin(a[ok])], axis=1)
+
+
+def _transform(pts: F64, pose: Pose) -> F64:
+    x, y, yaw = pose
+    c, s = math.cos(yaw), math.sin(yaw)
+    return pts @ np.array([[c, s], [-s, c]]) + np.array([x, y])
+
+
+def _nearest(src: F64, tree: cKDTree) -> tuple[np.ndarray, np.ndarray]:
+    """Index of and squared distance to each source point's nearest destination point."""
+    dist, idx = tree.query(src)
+    return np.asarray(idx), np.asarray(dist) ** 2
+
+
+def _fit(a: F64, b: F64) -> Pose:
+    """The rigid 2-D transform taking points ``a`` onto ``b`` (least squares)."""
+    ca, cb = a.mean(axis=0), b.mean(axis=0)
+    aa, bb = a - ca, b - cb
+    sxx = float((aa[:, 0] * bb[:, 0] + aa[:, 1] * bb[:, 1]).sum())
+    sxy = float((aa[:, 0] * bb[:, 1] - aa[:, 1] * bb[:, 0]).sum())
+    yaw = math.atan2(sxy, sxx)
+    c, s = math.cos(yaw), math.sin(yaw)
+    tx = cb[0] - (c * ca[0] - s * ca[1])
+    ty = cb[1] - (s * ca[0] + c * ca[1])
+    return (tx, ty, yaw)
+
+
+def _icp(src: F64, dst: F64, tree: cKDTree, start: Pose, config: RegisterConfig
+         ) -> tuple[Pose, float]:
+    pose = start
+    keep = max(3, round(config.trim * len(src)))
+    for _ in range(config.iterations):
+        moved = _transform(src, pose)
+        idx, d2 = _nearest(moved, tree)
+        order = np.argsort(d2)[:keep]
+        new = _fit(src[order], dst[idx[order]])
+        step = math.hypot(new[0] - pose[0], new[1] - pose[1]) + abs(wrap(new[2] - pose[2]))
+        pose = new
+        if step < 1e-4:
+            break
+    _, d2 = _nearest(_transform(src, pose), tree)
+    return pose, float(np.mean(d2 <= config.inlier_m ** 2))
+
+
+def register(node_pts: F64, scan_pts: F64, estimate: Pose,
+             config: RegisterConfig = DEFAULT_REGISTER) -> Registration | None:
+    """The node's pose in the robot's body frame that aligns ``node_pts`` (its view, its own
+    body frame) with ``scan_pts`` (the live scan, the robot's body frame), searched around
+    ``estimate`` (the odometry's answer); None when no unambiguous match exists."""
+    if len(node_pts) < config.min_points or len(scan_pts) < config.min_points:
+        return None
+    ex, ey, eyaw = estimate
+    g, gy = config.search_xy, config.search_yaw
+    tree = cKDTree(scan_pts)
+    results: list[tuple[float, Pose]] = []
+    for dyaw in ((0.0,) if gy == 0 else (0.0, -gy, gy)):
+        for ox in (0.0, -g, g):
+            for oy in (0.0, -g, g):
+                pose, share = _icp(node_pts, scan_pts, tree, (ex + ox, ey + oy, eyaw + dyaw),
+                                   config)
+                results.append((share, pose))
+    results.sort(key=lambda r: -r[0])
+    best_share, best = results[0]
+    if best_share < config.min_inlier_share:
+        return None
+    if math.hypot(best[0] - ex, best[1] - ey) > config.max_shift:
+        return None
+    for share, pose in results[1:]:
+        if share < best_share - config.ambiguity_share:
+            break
+        if math.hypot(pose[0] - best[0], pose[1] - best[1]) > config.ambiguity_m:
+            return None
+    return Registration(best[0], best[1], wrap(best[2]), best_share, len(node_pts))

@@ -127,8 +127,8 @@ class BuiltinReasoner:
         chain = task_chain(context.terminal_mode)
         subgoal = prev.subgoal if prev.dependencies == chain else Subgoal.EXPLORE
         near = fix.last or fix.remaining <= cfg.route_goal_window
-        if fix.registered and fix.last:  # the goal's position is measured
-            sim = 1.0 if fix.distance <= cfg.registered_radius else 0.0
+        if fix.registered:  # the goal's position is measured
+            sim = 1.0 if fix.goal_distance <= cfg.registered_radius else 0.0
         else:
             sim = self._goal_evidence(context) if near else 0.0
         if sim >= cfg.approach_similarity:

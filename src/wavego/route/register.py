@@ -135,7 +135,8 @@ def scan_points(ranges: F32, max_range: float, config: RegisterConfig = DEFAULT_
 def _transform(pts: F64, pose: Pose) -> F64:
     x, y, yaw = pose
     c, s = math.cos(yaw), math.sin(yaw)
-    return pts @ np.array([[c, s], [-s, c]]) + np.array([x, y])
+    out: F64 = pts @ np.array([[c, s], [-s, c]]) + np.array([x, y])
+    return out
 
 
 def _nearest(src: F64, tree: cKDTree) -> tuple[np.ndarray, np.ndarray]:
@@ -159,17 +160,26 @@ def _fit(a: F64, b: F64) -> Pose:
 
 def _icp(src: F64, dst: F64, tree: cKDTree, start: Pose, config: RegisterConfig
          ) -> tuple[Pose, float]:
+    """Trimmed ICP from ``start`` (the closest ``trim`` share of pairs: robust while far off),
+    then refined on every pair within 2 ``inlier_m`` (trimming alone can settle where the
+    dropped share is the part that does not fit); the pose and its inlier share."""
     pose = start
     keep = max(3, round(config.trim * len(src)))
-    for _ in range(config.iterations):
-        moved = _transform(src, pose)
-        idx, d2 = _nearest(moved, tree)
-        order = np.argsort(d2)[:keep]
-        new = _fit(src[order], dst[idx[order]])
-        step = math.hypot(new[0] - pose[0], new[1] - pose[1]) + abs(wrap(new[2] - pose[2]))
-        pose = new
-        if step < 1e-4:
-            break
+    for refine in (False, True):
+        for _ in range(config.iterations):
+            moved = _transform(src, pose)
+            idx, d2 = _nearest(moved, tree)
+            if refine:
+                sel = np.flatnonzero(d2 <= (2.0 * config.inlier_m) ** 2)
+                if len(sel) < 3:
+                    break
+            else:
+                sel = np.argsort(d2)[:keep]
+            new = _fit(src[sel], dst[idx[sel]])
+            step = math.hypot(new[0] - pose[0], new[1] - pose[1]) + abs(wrap(new[2] - pose[2]))
+            pose = new
+            if step < 1e-4:
+                break
     _, d2 = _nearest(_transform(src, pose), tree)
     return pose, float(np.mean(d2 <= config.inlier_m ** 2))
 

@@ -103,6 +103,7 @@ class RouteFix:
     distance: float  # to the next node, m
     remaining: float = math.inf  # m of route left beyond the robot's projection onto it
     registered: bool = False  # the goal node has been matched to a scan: the pose is measured
+    goal_distance: float = math.inf  # m to the goal node (straight line, corrected poses)
 
     def node_ref(self) -> NodeRef:
         """The next node as c_t carries it (`wavego.types.TaskState.next_node`)."""
@@ -232,7 +233,9 @@ class RouteTracker:
                         dyaw=wrap(nyaw - yaw), mode=r.modes[i], last=i == r.n - 1,
                         progress=min(max(self._progress, 0.0), 1.0),
                         distance=math.hypot(ex, ey), remaining=max(r.length - reached, 0.0),
-                        registered=self.registered)
+                        registered=self.registered,
+                        goal_distance=math.hypot(float(self.poses[-1, 0]) - x,
+                                                 float(self.poses[-1, 1]) - y))
 
     def _reached_arc(self, pose: Pose) -> float:
         """Arc length of the robot's projection onto the stretch into the next node."""

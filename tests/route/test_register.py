@@ -1,0 +1,156 @@
+"""Node registration (`wavego.route.register`) and its use by the tracker: a node's depth
+image and a live scan taken elsewhere in the same scene align to the true relative pose; a
+match that the geometry cannot pin down is refused; the tracker moves the route onto a match
+and then measures the goal's distance."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from wavego.errors import ConfigError
+from wavego.route import Route
+from wavego.route.register import (
+    RegisterConfig,
+    register,
+    scan_points,
+    view_points,
+)
+from wavego.route.tracker import RouteTracker, relative
+from wavego.sim.episodes import EpisodeSpec, make_suite
+from wavego.teach.record import record_route
+
+LIDAR_Z = 0.405  # body height 0.34 + the mount's 0.065 (wheel mode)
+
+
+@pytest.fixture(scope="module")
+def episode() -> EpisodeSpec:
+    return make_suite("id", 4, 0)[3]
+
+
+@pytest.fixture(scope="module")
+def route(episode: EpisodeSpec) -> Route:
+    return record_route(episode)
+
+
+@pytest.fixture(scope="module")
+def world(episode: EpisodeSpec):  # type: ignore[no-untyped-def]
+    from wavego.sim.env import ImageNavEnv
+    env = ImageNavEnv()
+    env.reset(seed=0, options={"episode": episode})
+    yield env.world
+    env.close()
+
+
+def _scan(world, pose: tuple[float, float, float]) -> np.ndarray:  # type: ignore[no-untyped-def]
+    return world.lidar.scan(world.data, (pose[0], pose[1], LIDAR_Z), pose[2])
+
+
+def test_view_points_lie_on_the_scan_from_the_same_pose(world, episode: EpisodeSpec
+                                                        ) -> None:  # type: ignore[no-untyped-def]
+    """The camera band back-projected through the mount lands on what the LiDAR sees from the
+    same pose: the geometry (intrinsics, pitch, offset, z-depth) is right."""
+    pose = episode.goal_image_pose
+    pts = view_points(world.render_view(pose)[1])
+    scan = scan_points(_scan(world, pose), world.lidar.max_range)
+    assert len(pts) >= 30
+    d = np.min(np.hypot(*(pts[:, None, :] - scan[None, :, :]).transpose(2, 0, 1)), axis=1)
+    assert np.mean(d < 0.05) > 0.8, np.quantile(d, [0.5, 0.9])
+
+
+@pytest.mark.parametrize("back,turn", [(2, 0.0), (2, -2.5), (3, 0.0), (3, 1.5)])
+def test_register_recovers_the_node_pose_from_a_drifted_estimate(
+        world, episode: EpisodeSpec, route: Route, back: int, turn: float) -> None:  # type: ignore[no-untyped-def]
+    """The robot on the teach run's path 0.5 / 1.05 m before the goal, facing its way or
+    turned; the odometry's estimate of the goal node 0.5 m and 0.1 rad off: registration
+    lands within 5 cm. (From 1.5 m on, this goal's view is mostly occluded and the match is
+    refused — measured, not asserted.)"""
+    p = route.true_poses[-back]
+    robot = (float(p[0]), float(p[1]), float(p[2]) + turn)
+    true = relative(robot, episode.goal_image_pose)
+    node = view_points(world.render_view(episode.goal_image_pose)[1])
+    scan = scan_points(_scan(world, robot), world.lidar.max_range)
+    estimate = (true[0] + 0.35, true[1] - 0.35, true[2] + 0.1)
+    match = register(node, scan, estimate)
+    assert match is not None
+    assert math.hypot(match.dx - true[0], match.dy - true[1]) < 0.05
+    assert abs(match.dyaw - true[2]) < 0.03
+    assert match.inlier_share >= RegisterConfig().min_inlier_share
+
+
+def _wall(x0: float, y0: float, x1: float, y1: float, step: float = 0.05) -> np.ndarray:
+    n = max(2, int(math.hypot(x1 - x0, y1 - y0) / step))
+    t = np.linspace(0.0, 1.0, n)
+    return np.stack([x0 + t * (x1 - x0), y0 + t * (y1 - y0)], axis=1)
+
+
+def test_a_corner_is_registered_a_corridor_is_refused() -> None:
+    """Two walls meeting pin the pose down; two parallel walls leave the position along them
+    free, and the match is refused (ambiguity), not guessed."""
+    corner = np.concatenate([_wall(1.0, -1.5, 1.0, 1.5), _wall(-1.0, 1.5, 1.0, 1.5)])
+    dense = np.concatenate([_wall(1.0, -1.5, 1.0, 1.5, 0.01), _wall(-1.0, 1.5, 1.0, 1.5, 0.01)])
+    c, s = math.cos(0.05), math.sin(0.05)
+    moved = dense @ np.array([[c, s], [-s, c]]) + np.array([0.2, -0.1])  # node -> robot
+    # (point-to-point ICP is as fine as the scan's sampling: a scan as sparse as the node's
+    # points lets a pose 2 cm / 0.02 rad off pair every point as well as the true one)
+    match = register(corner, moved, (0.0, 0.0, 0.0))
+    assert match is not None
+    assert (match.dx, match.dy, match.dyaw) == pytest.approx((0.2, -0.1, 0.05), abs=0.01)
+
+    corridor = np.concatenate([_wall(-3.0, -0.8, 3.0, -0.8), _wall(-3.0, 0.8, 3.0, 0.8)])
+    assert register(corridor, corridor + np.array([0.3, 0.0]), (0.0, 0.0, 0.0)) is None
+
+
+def test_too_little_structure_is_refused() -> None:
+    few = _wall(1.0, 0.0, 1.0, 0.5)  # 10 points
+    assert register(few, few, (0.0, 0.0, 0.0)) is None
+    empty = scan_points(np.full(360, 8.0, np.float32), 8.0)
+    assert empty.shape == (0, 2)
+    corner = np.concatenate([_wall(1.0, -1.5, 1.0, 1.5), _wall(-1.0, 1.5, 1.0, 1.5)])
+    assert register(corner, empty, (0.0, 0.0, 0.0)) is None
+    # a match further from the estimate than max_shift is refused
+    assert register(corner, corner + np.array([1.0, 1.0]), (0.0, 0.0, 0.0),
+                    RegisterConfig(search_xy=0.8, max_shift=0.5)) is None
+
+
+@pytest.mark.parametrize("field,value", [("band_deg", 0.0), ("trim", 1.5), ("min_points", 0),
+                                         ("search_yaw", -0.1), ("ambiguity_share", 1.0),
+                                         ("max_shift", math.nan)])
+def test_config_errors_name_the_field(field: str, value: float) -> None:
+    with pytest.raises(ConfigError, match=field):
+        RegisterConfig(**{field: value})
+
+
+def test_tracker_moves_a_drifted_route_onto_the_scan_and_measures_the_goal(
+        world, episode: EpisodeSpec, route: Route) -> None:  # type: ignore[no-untyped-def]
+    """A route whose odometry frame is off by 0.35 m and 3°: near the goal the tracker
+    registers the goal node, the fix says ``registered`` and its distance is the true one
+    within 5 cm (odometry alone: off by the drift)."""
+    sx, sy, syaw = episode.start
+    start = (sx, sy, syaw)
+    truth = np.array([relative(start, tuple(p)) for p in route.true_poses])  # start frame
+    c, s = math.cos(0.05), math.sin(0.05)
+    drifted = truth.copy()
+    drifted[:, 0] = c * truth[:, 0] - s * truth[:, 1] + 0.25
+    drifted[:, 1] = s * truth[:, 0] + c * truth[:, 1] - 0.25
+    drifted[:, 2] = truth[:, 2] + 0.05
+    bad = dataclasses.replace(route, poses=drifted)
+    tracker = RouteTracker(bad)
+    gx, gy, _ = episode.goal_image_pose
+    p = route.true_poses[-3]  # 1.05 m before the goal
+    robot_world = (float(p[0]), float(p[1]), float(p[2]))
+    odo = relative(start, robot_world)  # exact odometry: the drift is all in the route
+    scan = (_scan(world, robot_world), world.lidar.max_range)
+    true_d = math.dist(robot_world[:2], (gx, gy))
+    fixes = [tracker.update(odo, None, scan) for _ in range(3)]
+    assert not RouteTracker(bad).update(odo).registered  # no scan: odometry only
+    fix = fixes[-1]
+    assert fix.registered and not fix.last  # one node short of the goal, 1.05 m from it
+    assert abs(fix.goal_distance - true_d) < 0.05
+    assert tracker.matches >= 1 and tracker.attempts >= tracker.matches
+    # the goal node where the scan says (odometry frame), against odometry alone
+    assert math.dist(tracker.poses[-1, :2], truth[-1, :2]) < 0.05
+    assert math.dist(bad.poses[-1, :2], truth[-1, :2]) > 0.25

@@ -2,7 +2,12 @@
 
 - `bootstrap_ci`: percentile 95 % intervals of every `aggregate` metric, resampling whole
   episodes with replacement (so ratio metrics such as collisions per 100 m resample numerator
-  and denominator together, and reaction p95 pools the resampled episodes' latencies).
+  and denominator together, and reaction p95 pools the resampled episodes' latencies) —
+  except SR, a proportion, whose interval is the exact one below.
+- `clopper_pearson` / `wilson`: intervals of a proportion k / n (exact binomial; score). A
+  bootstrap of 0/4 gives [0, 0]; Clopper–Pearson gives [0, 60.2] %.
+- `holm`: Holm's step-down adjustment of the p-values of a claim that is a conjunction of
+  several tests.
 - `mcnemar_exact`: the exact (binomial) McNemar test on paired success outcomes.
 - `paired_bootstrap`: the difference of a metric between two methods on the same episodes,
   resampling episode ids jointly; a percentile interval and a two-sided bootstrap p-value.
@@ -17,7 +22,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.stats import binom
+from scipy.stats import beta, binom, norm
 
 from wavego.errors import InvalidValue
 from wavego.eval.metrics import METRIC_KEYS, aggregate
@@ -52,7 +57,55 @@ def bootstrap_ci(rows: Sequence[Row], rng: np.random.Generator, n_boot: int = 10
             v = agg.get(k)
             if v is not None:
                 samples[k].append(float(v))
-    return {k: _percentiles(samples[k], level) for k in keys}
+    out = {k: _percentiles(samples[k], level) for k in keys}
+    if "sr" in out:  # a proportion: the exact interval, in percent like the metric
+        lo, hi = clopper_pearson(sum(bool(r["success"]) for r in rows), n, level)
+        out["sr"] = (100.0 * lo, 100.0 * hi)
+    return out
+
+
+def _check_proportion(k: int, n: int, level: float) -> None:
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise InvalidValue("n", n, "must be an integer >= 1")
+    if isinstance(k, bool) or not isinstance(k, int) or not 0 <= k <= n:
+        raise InvalidValue("k", k, f"must be an integer in [0, {n}]")
+    if not 0 < level < 1:
+        raise InvalidValue("level", level, "must be in (0, 1)")
+
+
+def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Exact (Clopper–Pearson) interval of the proportion k / n, as fractions."""
+    _check_proportion(k, n, level)
+    a = (1.0 - level) / 2.0
+    lo = 0.0 if k == 0 else float(beta.ppf(a, k, n - k + 1))
+    hi = 1.0 if k == n else float(beta.ppf(1.0 - a, k + 1, n - k))
+    return lo, hi
+
+
+def wilson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of the proportion k / n, as fractions."""
+    _check_proportion(k, n, level)
+    z = float(norm.ppf(1.0 - (1.0 - level) / 2.0))
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * float(np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)))
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def holm(p_values: Sequence[float]) -> list[float]:
+    """Holm step-down adjusted p-values (same order as given): a conjunction of m tests holds
+    at level α when every adjusted p is ≤ α."""
+    m = len(p_values)
+    for i, p in enumerate(p_values):
+        if not (isinstance(p, int | float) and 0.0 <= p <= 1.0):
+            raise InvalidValue(f"p_values[{i}]", p, "must lie in [0, 1]")
+    order = sorted(range(m), key=lambda i: p_values[i])
+    out = [0.0] * m
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * float(p_values[i])))
+        out[i] = running
+    return out
 
 
 @dataclass(frozen=True)

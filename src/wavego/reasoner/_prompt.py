@@ -18,6 +18,7 @@ from typing import Any
 from wavego.executor.protocols import ReasonerContext
 from wavego.reasoner._png import fit_image, png_data_url
 from wavego.reasoner._schema import task_state_schema
+from wavego.reasoner.builtin import BuiltinReasonerConfig
 from wavego.robot_spec import MODES, RobotSpec
 from wavego.route.tracker import RouteFix
 from wavego.types import U8, Subgoal
@@ -39,14 +40,17 @@ mode and the robot has stopped; "done" once every earlier subgoal is satisfied.
 JSON Schema of the answer: {schema}"""
 
 
-ROUTE_RULES = """
+ROUTE_RULES = f"""
 Route memory: the robot follows a route recorded on an earlier traversal; "route" in the \
 facts gives its next node (index, pose relative to the robot: dx forward and dy left in \
 metres, dyaw in radians; the mode the route needs from that node on; whether it is the \
 goal) and the route progress. Copy "route.next_node" unchanged into the field \
 "next_node" and use "route.progress" as "progress". The goal can only be reached at the \
 last node: keep "explore" while "route.next_node.last" is false, "approach" once it is \
-true, and "stop" only when the current view matches the goal image at the last node."""
+true, and "stop" only when the current view matches the goal image at the last node. When \
+"route.goal_registered" is true the goal's position has been measured (LiDAR matched to the \
+goal view): then "stop" exactly when "route.goal_distance_m" is at most \
+{BuiltinReasonerConfig().registered_radius}."""
 
 
 def system_prompt(route: bool = False) -> str:
@@ -68,7 +72,9 @@ def route_facts(fix: RouteFix) -> dict[str, Any]:
     for key in ("dx", "dy", "dyaw"):
         node[key] = round(node[key], 3)
     return {"next_node": node, "progress": round(fix.progress, 3),
-            "distance_to_next_node_m": round(fix.distance, 3)}
+            "distance_to_next_node_m": round(fix.distance, 3),
+            "goal_registered": fix.registered,
+            "goal_distance_m": round(fix.goal_distance, 3) if fix.registered else None}
 
 
 def capabilities(robot: RobotSpec, ctx: ReasonerContext) -> dict[str, Any]:

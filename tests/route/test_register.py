@@ -154,3 +154,18 @@ def test_tracker_moves_a_drifted_route_onto_the_scan_and_measures_the_goal(
     # the goal node where the scan says (odometry frame), against odometry alone
     assert math.dist(tracker.poses[-1, :2], truth[-1, :2]) < 0.05
     assert math.dist(bad.poses[-1, :2], truth[-1, :2]) > 0.25
+
+
+def test_one_flat_wall_is_refused_and_an_alternative_start_escapes_a_wrong_estimate() -> None:
+    """A view of a single wall pins nothing along it (refused by the spread check, whatever
+    the inlier share); a search seeded only from an estimate 0.9 m off misses a corner that
+    a second seed (the uncorrected odometry) finds."""
+    wall = _wall(1.0, -1.5, 1.0, 1.5)
+    dense_wall = _wall(1.0, -3.0, 1.0, 3.0, 0.01)
+    assert register(wall, dense_wall, (0.0, 0.3, 0.0)) is None
+    corner = np.concatenate([_wall(1.0, -1.5, 1.0, 1.5), _wall(-1.0, 1.5, 1.0, 1.5)])
+    dense = np.concatenate([_wall(1.0, -1.5, 1.0, 1.5, 0.01), _wall(-1.0, 1.5, 1.0, 1.5, 0.01)])
+    far = (0.9, -0.9, 0.0)
+    assert register(corner, dense, far) is None
+    found = register(corner, dense, far, alternatives=((0.1, 0.1, 0.0),))
+    assert found is not None and math.hypot(found.dx, found.dy) < 0.02

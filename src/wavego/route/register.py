@@ -9,9 +9,10 @@ points on the horizontal plane through the camera — only pixels whose ray lies
 those points are aligned with the current 360° LiDAR scan by trimmed point-to-point ICP in
 2-D, started from the odometry estimate and from a small grid of offsets around it.
 
-A match counts only when it is unambiguous: enough node points, a large share of them within
-`inlier_m` of a scan point after alignment, and no alternative start that fits about as well
-somewhere else (`ambiguity_m`). The answer is the node's pose in the robot's body frame.
+A match counts only when it is unambiguous: enough node points, spread across two axes (not
+one flat wall, `min_spread`), a large share of them within `inlier_m` of a scan point after
+alignment, and no alternative start that fits about as well somewhere else
+(`ambiguity_m`). The answer is the node's pose in the robot's body frame.
 
 Nearest neighbours from scipy's k-d tree (the route layer is not the executor's: `import
 wavego.executor` still needs numpy alone).
@@ -49,7 +50,9 @@ class RegisterConfig:
     iterations: int = 25  # ICP iterations per start
     trim: float = 0.8  # share of closest pairs kept in each ICP step
     inlier_m: float = 0.06  # a node point within this of a scan point fits
-    min_inlier_share: float = 0.6  # of node points, for a match to count
+    # of node points, for a match to count: right matches score 0.85-0.95; in closed loop a
+    # wrong one scored 0.61-0.78 (scene_ood-0025, 35 accepted at 0.6)
+    min_inlier_share: float = 0.8
     search_xy: float = 0.4  # m: grid of starts at 0, ±search_xy around the estimate
     # rad: starts also at ±search_yaw around the estimate's heading (0: its heading only; 2-D
     # ICP pulls a heading error of 0.1 rad in by itself, and each value triples the cost)
@@ -57,10 +60,14 @@ class RegisterConfig:
     max_shift: float = 1.2  # m: a match further than this from the estimate is refused
     ambiguity_m: float = 0.25  # another start this far off fitting nearly as well: refused
     ambiguity_share: float = 0.05  # "nearly as well": inlier share within this
+    # m: the node's points must spread this far across their main axis (std of the minor
+    # axis). A view of one flat wall (std ~0.01 m) leaves the position along the wall free:
+    # scene_ood-0097's goal view matched 0.65 m off with 99 % inliers
+    min_spread: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("band_deg", "max_range", "inlier_m", "search_xy", "max_shift",
-                     "ambiguity_m"):
+                     "ambiguity_m", "min_spread"):
             _positive(name, getattr(self, name))
         if isinstance(self.search_yaw, bool) or not isinstance(self.search_yaw, int | float) \
                 or not (math.isfinite(self.search_yaw) and self.search_yaw >= 0):
@@ -132,6 +139,13 @@ def scan_points(ranges: F32, max_range: float, config: RegisterConfig = DEFAULT_
     return np.stack([r[ok] * np.cos(a[ok]), r[ok] * np.sin(a[ok])], axis=1)
 
 
+def spread(pts: F64) -> float:
+    """Std of ``pts`` along their minor principal axis (m): ~0 for points on one line."""
+    if len(pts) < 3:
+        return 0.0
+    return float(np.sqrt(max(float(np.linalg.eigvalsh(np.cov(pts.T))[0]), 0.0)))
+
+
 def _transform(pts: F64, pose: Pose) -> F64:
     x, y, yaw = pose
     c, s = math.cos(yaw), math.sin(yaw)
@@ -185,27 +199,33 @@ def _icp(src: F64, dst: F64, tree: cKDTree, start: Pose, config: RegisterConfig
 
 
 def register(node_pts: F64, scan_pts: F64, estimate: Pose,
-             config: RegisterConfig = DEFAULT_REGISTER) -> Registration | None:
+             config: RegisterConfig = DEFAULT_REGISTER,
+             alternatives: tuple[Pose, ...] = ()) -> Registration | None:
     """The node's pose in the robot's body frame that aligns ``node_pts`` (its view, its own
     body frame) with ``scan_pts`` (the live scan, the robot's body frame), searched around
-    ``estimate`` (the odometry's answer); None when no unambiguous match exists."""
+    ``estimate`` (the odometry's answer) and any ``alternatives`` (e.g. the same node without
+    an earlier correction, so one wrong match cannot lock the search in); None when no
+    unambiguous match exists. ``max_shift`` is judged from the nearest of the estimates."""
     if len(node_pts) < config.min_points or len(scan_pts) < config.min_points:
         return None
-    ex, ey, eyaw = estimate
+    if spread(node_pts) < config.min_spread:
+        return None
     g, gy = config.search_xy, config.search_yaw
     tree = cKDTree(scan_pts)
+    seeds = (estimate, *alternatives)
     results: list[tuple[float, Pose]] = []
-    for dyaw in ((0.0,) if gy == 0 else (0.0, -gy, gy)):
-        for ox in (0.0, -g, g):
-            for oy in (0.0, -g, g):
-                pose, share = _icp(node_pts, scan_pts, tree, (ex + ox, ey + oy, eyaw + dyaw),
-                                   config)
-                results.append((share, pose))
+    for ex, ey, eyaw in seeds:
+        for dyaw in ((0.0,) if gy == 0 else (0.0, -gy, gy)):
+            for ox in (0.0, -g, g):
+                for oy in (0.0, -g, g):
+                    pose, share = _icp(node_pts, scan_pts, tree,
+                                       (ex + ox, ey + oy, eyaw + dyaw), config)
+                    results.append((share, pose))
     results.sort(key=lambda r: -r[0])
     best_share, best = results[0]
     if best_share < config.min_inlier_share:
         return None
-    if math.hypot(best[0] - ex, best[1] - ey) > config.max_shift:
+    if min(math.hypot(best[0] - e[0], best[1] - e[1]) for e in seeds) > config.max_shift:
         return None
     for share, pose in results[1:]:
         if share < best_share - config.ambiguity_share:

@@ -172,8 +172,10 @@ class RouteTracker:
         if j not in self._views:
             self._views[j] = view_points(r.depth[j], config=config)
         self.attempts += 1
+        raw = (float(r.poses[j, 0]), float(r.poses[j, 1]), float(r.poses[j, 2]))
+        others = () if self.correction == (0.0, 0.0, 0.0) else (relative(pose, raw),)
         match = register(self._views[j], scan_points(scan[0], scan[1], config),
-                         relative(pose, node), config)
+                         relative(pose, node), config, others)
         if match is None:
             return
         self.matches += 1

@@ -19,6 +19,7 @@ from wavego.assembly import PREDICTORS, REASONERS, SELECTORS, RunConfig, Setting
 from wavego.cli._common import add_episode_args, load_episodes
 from wavego.eval.closed_loop import EpisodeResult, run_episode
 from wavego.eval.metrics import aggregate, episode_row
+from wavego.eval.runs import child_path
 from wavego.reasoner.vlm import VLMConfig
 
 
@@ -78,10 +79,11 @@ def main(argv: Sequence[str]) -> int:
     episodes = load_episodes(args, start=args.episode)
     if len(episodes) < args.n:
         p.error(f"episodes {args.episode}..{last - 1} asked but {args.episodes} holds fewer")
+    # every episode folder is checked before the first is written
+    outs = [args.out if args.n == 1 else child_path(args.out, e.id) for e in episodes]
     config = _config(args)
     rows = []
-    for episode in episodes:
-        out = args.out if args.n == 1 else args.out / episode.id
+    for episode, out in zip(episodes, outs, strict=True):
         r = run_episode(episode, config, out)
         _print_episode(r, out)
         rows.append(episode_row(r.to_dict(), None, f"{args.predictor}/{args.selector}"))

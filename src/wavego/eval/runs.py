@@ -26,7 +26,7 @@ from typing import Any
 
 from wavego._atomic import sha256_file, write_json
 from wavego.assembly import RunConfig
-from wavego.errors import ConfigError
+from wavego.errors import ConfigError, InvalidValue
 
 RUN_VERSION = 1
 LEDGER = "episodes.jsonl"
@@ -89,6 +89,17 @@ def run_manifest(method: str, suite: str, config: RunConfig, episode_ids: list[s
             **({"extra": dict(extra)} if extra else {})}
 
 
+def child_path(root: str | Path, name: str, field: str = "id") -> Path:
+    """``root / name`` where ``name`` comes from data (an episode id): refused with
+    InvalidValue naming ``field`` unless it resolves to a path strictly inside ``root``
+    (symbolic links followed), so no id, however it got past validation, writes elsewhere."""
+    base = Path(root).resolve()
+    path = Path(root) / name
+    if base not in path.resolve().parents:
+        raise InvalidValue(field, name, f"would leave the output folder {root}")
+    return path
+
+
 class StaleRunError(ConfigError):
     """The run folder holds a run of another configuration (another method, checkpoint,
     episode list, ...): its rows cannot be resumed into this run."""
@@ -121,7 +132,8 @@ class RunFolder:
         return cls(path, manifest)
 
     def episode_dir(self, episode_id: str) -> Path:
-        return self.root / "episodes" / episode_id
+        """``OUT/episodes/<id>``; InvalidValue if the id would lead out of that folder."""
+        return child_path(self.root / "episodes", episode_id)
 
     def finished(self) -> dict[str, dict[str, Any]]:
         """Finished rows by episode id; a torn last line is cut off the file."""

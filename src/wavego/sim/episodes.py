@@ -19,6 +19,7 @@ import itertools
 import json
 import math
 import os
+import re
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -112,6 +113,20 @@ class SamplingConfig:
 DEFAULT_SAMPLING = SamplingConfig()
 
 
+# An episode id names a folder of every run (OUT/episodes/<id>/): one safe file name, never a
+# path. fullmatch, not ``$``: ``$`` would let a trailing newline through.
+EPISODE_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,127}")
+EPISODE_ID_RULE = ("1-128 characters of A-Z a-z 0-9 . _ -, starting with a letter or digit, "
+                   "without '..' (an id is a folder name, never a path)")
+
+
+def check_episode_id(value: object) -> str:
+    """``value`` if it is a safe episode id (`EPISODE_ID`), else InvalidValue naming ``id``."""
+    if not isinstance(value, str) or EPISODE_ID.fullmatch(value) is None or ".." in value:
+        raise InvalidValue("id", value, f"must be {EPISODE_ID_RULE}")
+    return value
+
+
 def _finite(name: str, values: Iterable[float]) -> None:
     for v in values:
         if isinstance(v, bool) or not isinstance(v, float | int) or not math.isfinite(v):
@@ -141,8 +156,7 @@ class EpisodeSpec:
     def __post_init__(self) -> None:
         if self.version != SPEC_VERSION:
             raise InvalidValue("version", self.version, f"this code reads version {SPEC_VERSION}")
-        if not self.id:
-            raise InvalidValue("id", self.id, "must be a non-empty string")
+        check_episode_id(self.id)
         if self.suite not in SUITE_DEFS:
             raise InvalidValue("suite", self.suite, f"must be one of {SUITES}")
         sd = SUITE_DEFS[self.suite]
@@ -193,10 +207,11 @@ class EpisodeSpec:
 
 
 class _FieldError(Exception):
-    def __init__(self, field: str, reason: str) -> None:
+    def __init__(self, field: str, reason: str, value: Any = None) -> None:
         super().__init__(reason)
         self.field = field
         self.reason = reason
+        self.value = value
 
 
 def _get(d: dict[str, Any], key: str, prefix: str = "") -> Any:
@@ -263,7 +278,16 @@ def spec_from_dict(d: Any) -> EpisodeSpec:
     try:
         return _decode(d)
     except _FieldError as e:
-        raise InvalidValue(e.field, None, e.reason) from None
+        raise InvalidValue(e.field, e.value, e.reason) from None
+
+
+def _episode_id(value: Any) -> str:
+    _typed(value, "id", str)
+    try:
+        return check_episode_id(value)
+    except InvalidValue as e:
+        shown = value if len(value) <= 60 else value[:57] + "..."
+        raise _FieldError("id", f"{shown!r} {e.reason}", value) from None
 
 
 def _decode(d: Any) -> EpisodeSpec:
@@ -284,7 +308,7 @@ def _decode(d: Any) -> EpisodeSpec:
     modes = _typed(d["ref_modes"], "ref_modes", list)
     try:
         return EpisodeSpec(
-            id=_typed(d["id"], "id", str), suite=_typed(d["suite"], "suite", str),
+            id=_episode_id(d["id"]), suite=_typed(d["suite"], "suite", str),
             family=_typed(d["family"], "family", str),
             scene_seed=_typed(d["scene_seed"], "scene_seed", int),
             start=(start[0], start[1], start[2]), goal=(goal[0], goal[1]),
@@ -295,7 +319,7 @@ def _decode(d: Any) -> EpisodeSpec:
             terminal_mode=terminal, goal_radius=_num(d["goal_radius"], "goal_radius"),
             start_mode=_mode(d["start_mode"], "start_mode"), version=version)
     except InvalidValue as e:
-        raise _FieldError(e.field, e.reason) from None
+        raise _FieldError(e.field, e.reason, e.value) from None
 
 
 def write_episodes(path: str | os.PathLike[str], specs: Iterable[EpisodeSpec]) -> None:

@@ -50,6 +50,11 @@ class EpisodeFileError(FileLineError):
     """An episode file is malformed: the message names the line and the field."""
 
 
+class LedgerFileError(FileLineError):
+    """A run folder's results ledger holds a line that is not a valid row (other than a torn
+    last line): the message names the file, the line and the field."""
+
+
 class InfeasibleEpisode(WaveGoError, RuntimeError):
     """No mode-aware path exists between an episode's start and goal."""
 

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from ledger_rows import row as ledger_row
 
 from wavego.errors import ConfigError
 from wavego.eval.harness import evaluate
@@ -72,9 +73,9 @@ def _sha(path: Path) -> str:
 
 def test_append_refuses_a_second_row_of_an_episode(tmp_path: Path) -> None:
     folder = RunFolder.open(tmp_path, {"key": "k1"})
-    assert folder.append({"episode_id": "a", "x": 1})
-    assert not folder.append({"episode_id": "a", "x": 2})
-    assert RunFolder.open(tmp_path, {"key": "k1"}).rows() == [{"episode_id": "a", "x": 1}]
+    assert folder.append(ledger_row(0, replans=1))
+    assert not folder.append(ledger_row(0, replans=2))
+    assert RunFolder.open(tmp_path, {"key": "k1"}).rows() == [ledger_row(0, replans=1)]
 
 
 def test_a_folder_of_another_configuration_is_refused(tmp_path: Path) -> None:

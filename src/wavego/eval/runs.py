@@ -7,9 +7,11 @@
 
 `RunFolder.open` creates the folder, or reopens one made with the same run key (method, suite,
 config, checkpoint hashes, episodes) and refuses one made with another. `finished` reads the
-finished rows, truncating a torn last line (a crash mid-write) and keeping the first line of an
-id seen twice; `append` writes a row unless its episode id is already there, so a retried
-task cannot duplicate a result.
+finished rows, each validated into a `wavego.eval.ledger.LedgerRow`, truncating a torn last
+line (a crash mid-write) and keeping the first line of an id seen twice; any other bad line
+stops the run with an error naming file, line and field, never a silent re-run. `append`
+validates a row and writes it unless its episode id is already there, so a retried task
+cannot duplicate a result.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from typing import Any
 from wavego._atomic import sha256_file, write_json
 from wavego.assembly import RunConfig
 from wavego.errors import ConfigError, InvalidValue
+from wavego.eval.ledger import LedgerRow, read_ledger
 
 RUN_VERSION = 1
 LEDGER = "episodes.jsonl"
@@ -136,26 +139,16 @@ class RunFolder:
         return child_path(self.root / "episodes", episode_id)
 
     def finished(self) -> dict[str, dict[str, Any]]:
-        """Finished rows by episode id; a torn last line is cut off the file."""
+        """Finished rows by episode id, each validated (`wavego.eval.ledger.LedgerRow`); a
+        torn last line is cut off the file, any other bad line raises `LedgerFileError`."""
         if self._done is not None:
             return self._done
         done: dict[str, dict[str, Any]] = {}
         if self.ledger.is_file():
-            data = self.ledger.read_bytes()
-            good = 0
-            pos = 0
-            while pos < len(data):
-                end = data.find(b"\n", pos)
-                if end < 0:
-                    break  # no newline: a torn write
-                try:
-                    row = json.loads(data[pos:end])
-                except (json.JSONDecodeError, UnicodeDecodeError):
-                    break
-                if isinstance(row, dict) and "episode_id" in row:
-                    done.setdefault(str(row["episode_id"]), row)
-                pos = good = end + 1
-            if good < len(data):
+            rows, good = read_ledger(self.ledger)
+            for row in rows:
+                done.setdefault(row.episode_id, row.to_dict())
+            if good < self.ledger.stat().st_size:
                 with self.ledger.open("r+b") as fh:
                     fh.truncate(good)
                     fh.flush()
@@ -164,17 +157,18 @@ class RunFolder:
         return done
 
     def append(self, row: dict[str, Any]) -> bool:
-        """Append one finished episode (flush + fsync); False if its id is already there."""
+        """Append one finished episode (flush + fsync); False if its id is already there.
+        InvalidValue, before anything is written, if the row is not a valid `LedgerRow`."""
         done = self.finished()
-        eid = str(row["episode_id"])
-        if eid in done:
+        record = LedgerRow.from_dict(row)
+        if record.episode_id in done:
             return False
         line = json.dumps(row, separators=(",", ":"), allow_nan=False) + "\n"
         with self.ledger.open("a", encoding="utf-8") as fh:
             fh.write(line)
             fh.flush()
             os.fsync(fh.fileno())
-        done[eid] = row
+        done[record.episode_id] = record.to_dict()
         return True
 
     def rows(self, order: list[str] | None = None) -> list[dict[str, Any]]:

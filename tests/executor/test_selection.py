@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from pointbot import ConstPredictor, PointBot, goal_image
 
+from wavego.errors import ConfigError
 from wavego.executor import (
     EntropyK,
     FixedK,
@@ -77,6 +78,21 @@ def test_validity_limits_k() -> None:
     assert RiskBudgetK(1.0).select(pred(), np.zeros(16), valid(True, True, False)).k == 8
     assert FixedK(8).select(pred(), np.zeros(16), valid(True, False, True)).k == 0
     assert FixedK(4).select(pred(), np.ones(16), valid()).k == 4
+
+
+@pytest.mark.parametrize("k", [5, 17, 0, -4, 1, True, False, 8.0, "8", None])
+def test_fixed_k_outside_the_candidates_is_refused_at_construction(k: object) -> None:
+    with pytest.raises(ConfigError) as info:
+        FixedK(k)  # type: ignore[arg-type]
+    assert info.value.field == "k" and info.value.value is k
+    assert "(4, 8, 16)" in str(info.value)
+
+
+def test_fixed_k_accepts_each_candidate_and_a_custom_set() -> None:
+    assert [FixedK(k).name for k in CANDS] == ["fixed4", "fixed8", "fixed16"]
+    assert FixedK(2, candidates=(2, 4)).k == 2
+    with pytest.raises(ConfigError, match="k=8"):
+        FixedK(8, candidates=(2, 4))
 
 
 def test_entropy_and_uncertainty_selectors() -> None:

@@ -13,6 +13,8 @@ from wavego.errors import ConfigError
 from wavego.executor.depth_points import DepthConfig
 from wavego.robot_spec import DEFAULT_ROBOT, Mode
 
+CANDIDATES: tuple[int, ...] = (4, 8, 16)  # the default candidate prefix lengths 𝒦
+
 
 def _check_positive(obj: object, *, allow_zero: tuple[str, ...] = ()) -> None:
     """Every float field of ``obj`` must be finite and positive (or >= 0 where allowed)."""
@@ -165,7 +167,7 @@ class RuntimeConfig:
     residual: ResidualConfig = field(default_factory=ResidualConfig)
     gate: GateConfig = field(default_factory=GateConfig)
     backoff: BackoffConfig = field(default_factory=BackoffConfig)
-    candidates: tuple[int, ...] = (4, 8, 16)  # the candidate prefix lengths 𝒦
+    candidates: tuple[int, ...] = CANDIDATES  # the candidate prefix lengths 𝒦
     interruption: bool = True  # False: the no-interruption ablation (estop stays on)
     terminal_mode: Mode | None = None  # episode's terminal-mode requirement, if any
     # observations (one per command step, the current one last) handed to the predictor as

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from wavego.errors import ConfigError
+from wavego.executor.config import CANDIDATES
 from wavego.executor.prefix import Validity
 from wavego.executor.risk import prefix_risk
 from wavego.types import F64, Prediction, VetoCode
@@ -74,11 +75,17 @@ def _choose(
 
 
 class FixedK:
-    """Always K = k (if G_t(k) holds, else 0): the fixed-length ablation rows."""
+    """Always K = k (if G_t(k) holds, else 0): the fixed-length ablation rows.
 
-    def __init__(self, k: int) -> None:
-        if k < 1:
-            raise ConfigError("k", k, "must be >= 1")
+    ``k`` must be one of the runtime's candidate lengths ``candidates`` (`RuntimeConfig`'s,
+    default 4, 8, 16): any other k could never be selected, and the episode would die at its
+    first selection. K = 0 ("stop and re-sense") is the outcome of a failed check, never a
+    fixed choice, so ``FixedK(0)`` is refused too."""
+
+    def __init__(self, k: int, candidates: tuple[int, ...] = CANDIDATES) -> None:
+        if isinstance(k, bool) or not isinstance(k, int) or k not in candidates:
+            raise ConfigError("k", k, f"must be an int among the candidate prefix lengths "
+                                      f"{candidates}")
         self.k = k
         self.name = f"fixed{k}"
 

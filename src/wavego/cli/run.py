@@ -17,10 +17,12 @@ from pathlib import Path
 from wavego import paths
 from wavego.assembly import PREDICTORS, REASONERS, SELECTORS, RunConfig, Setting
 from wavego.cli._common import add_episode_args, load_episodes
+from wavego.errors import ConfigError
 from wavego.eval.closed_loop import EpisodeResult, run_episode
 from wavego.eval.metrics import aggregate, episode_row
 from wavego.eval.runs import child_path
 from wavego.reasoner.vlm import VLMConfig
+from wavego.sim.episodes import SUITE_SIZE
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -70,15 +72,33 @@ def _print_episode(r: EpisodeResult, out: Path) -> None:
           f"replans={r.replans} reaction_p95={p95} wall={r.wall_s:.1f}s -> {out}", flush=True)
 
 
+def check_suite_range(suite: str, episode: int, n: int) -> None:
+    """A generated suite holds `SUITE_SIZE` episodes: refuse (ConfigError naming the option,
+    with the valid range) what lies beyond, before a single episode is drawn — drawing is
+    sequential, so ``--episode 100000`` would otherwise generate 100,001 of them."""
+    hint = "for others, write a file with `wavego episodes make --n N` and pass --episodes"
+    if n > SUITE_SIZE:
+        raise ConfigError("n", n, f"the generated {suite} suite holds {SUITE_SIZE} episodes; "
+                                  f"--n must lie in 1..{SUITE_SIZE} ({hint})")
+    if episode + n > SUITE_SIZE:
+        raise ConfigError("episode", episode,
+                          f"the generated {suite} suite holds {SUITE_SIZE} episodes "
+                          f"(0..{SUITE_SIZE - 1}); with --n {n}, --episode must lie in "
+                          f"0..{SUITE_SIZE - n} ({hint})")
+
+
 def main(argv: Sequence[str]) -> int:
     p = _parser()
     args = p.parse_args(list(argv))
     if args.episode < 0 or args.n < 1:
         p.error(f"need --episode >= 0 and --n >= 1, got {args.episode} and {args.n}")
     last = args.episode + args.n
+    if args.episodes is None:
+        check_suite_range(args.suite, args.episode, args.n)
     episodes = load_episodes(args, start=args.episode)
     if len(episodes) < args.n:
-        p.error(f"episodes {args.episode}..{last - 1} asked but {args.episodes} holds fewer")
+        held = args.episode + len(episodes) if episodes else f"at most {args.episode}"
+        p.error(f"episodes {args.episode}..{last - 1} asked but {args.episodes} holds {held}")
     # every episode folder is checked before the first is written
     outs = [args.out if args.n == 1 else child_path(args.out, e.id) for e in episodes]
     config = _config(args)

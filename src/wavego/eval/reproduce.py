@@ -34,9 +34,8 @@ from wavego.eval.long_episode import make_legs, run_long_episode
 from wavego.eval.report import Results, write_report
 from wavego.eval.runs import StaleRunError, git_commit
 from wavego.eval.stopping import cancellation_probes, settling_trials, summarize_cancellation
-from wavego.sim.episodes import EpisodeSpec, make_suite, read_episodes
+from wavego.sim.episodes import SUITE_SIZE, EpisodeSpec, make_suite, read_episodes
 
-SUITE_SIZE = 99
 SUITE_SEED = 0
 
 

@@ -43,6 +43,10 @@ from wavego.sim.schedule import MovingObstacle, dynamic_ood_schedule, id_schedul
 
 SPEC_VERSION = 1
 SUITES: tuple[str, ...] = ("train", "calib", "id", "scene_ood", "dynamic_ood")
+# Episodes per test suite (the paper's 99; the shipped episodes/*.jsonl): the most a verb that
+# generates one suite by index (`wavego run --episode`) hands out. `make_suite` itself draws
+# any n (training and calibration collect hundreds).
+SUITE_SIZE = 99
 
 Schedule = Callable[..., tuple[MovingObstacle, ...]]
 

@@ -2,20 +2,27 @@
 
 One base class, narrow subclasses. Every error that comes from bad input names the offending
 field and quotes its value, so a user can fix the input without reading the source.
+
+``exit_code`` is the status the CLI exits with when the error reaches it (`wavego.cli.main`):
+2 when the invocation is unusable (an option, a config value or a file it names: fix the input
+and run again), 1 when something failed while running.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 
 class WaveGoError(Exception):
     """Base class of every error raised by the package."""
 
+    exit_code: ClassVar[int] = 1  # a runtime failure
+
 
 class InvalidValue(WaveGoError, ValueError):
     """A value at a boundary (config, dataclass, file) failed validation."""
 
+    exit_code: ClassVar[int] = 2  # bad input
     def __init__(self, field: str, value: Any, reason: str) -> None:
         self.field = field
         self.value = value
@@ -38,6 +45,7 @@ class ResetNeeded(WaveGoError, RuntimeError):
 class FileLineError(WaveGoError, ValueError):
     """A line of a JSONL file is malformed: the message names the file, line and field."""
 
+    exit_code: ClassVar[int] = 2  # bad input
     def __init__(self, path: str, line: int, field: str, reason: str) -> None:
         self.path = path
         self.line = line
@@ -78,6 +86,8 @@ class NonFiniteError(InvalidValue):
 
 class MalformedTaskState(InvalidValue):
     """A semantic task state (eq:semantic-state) from a reasoner does not fit the fixed schema."""
+
+    exit_code: ClassVar[int] = 1  # a reasoner's answer at run time, not the user's input
 
 
 class AuditFileError(FileLineError):

@@ -5,14 +5,24 @@
     wavego sim show --suite id --episode 0 --out docs/episode.png
     wavego episodes make --suite id --n 99 --seed 0 --out episodes/id.jsonl
     wavego run --suite id --episode 0 --predictor reference --selector risk --out runs/id-0
+
+An error of the package (`wavego.errors.WaveGoError`) that reaches this level is printed as
+one line on stderr, ``wavego <verb>: <ErrorClass>: <message>``, and the command exits with the
+error's ``exit_code``: 2 for bad usage or input (ConfigError, InvalidValue, a malformed file or
+checkpoint), 1 for a failure while running. ``--debug`` (anywhere before a ``--``) or
+``WAVEGO_DEBUG=1`` lets the error through with its traceback. Any other exception is a bug and
+always shows its traceback.
 """
 
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
+
+from wavego.errors import WaveGoError
 
 
 @dataclass(frozen=True)
@@ -89,10 +99,45 @@ def usage() -> str:
 
 
 USAGE = usage()
+DEBUG_FLAG = "--debug"
+DEBUG_ENV = "WAVEGO_DEBUG"
+
+
+def split_debug(args: Sequence[str]) -> tuple[list[str], bool]:
+    """``args`` without ``--debug`` (none of the verbs has such an option; after a ``--`` it is
+    a positional and kept), and whether it was there."""
+    cut = list(args).index("--") if "--" in args else len(args)
+    kept = [a for a in args[:cut] if a != DEBUG_FLAG] + list(args[cut:])
+    return kept, len(kept) != len(args)
+
+
+def debug_from_env() -> bool:
+    return os.environ.get(DEBUG_ENV, "").strip().lower() in ("1", "true", "yes", "on")
+
+
+def report(exc: WaveGoError, prog: str) -> int:
+    """Print ``exc`` as one line on stderr; returns its exit status."""
+    text = " ".join(str(exc).split())
+    print(f"{prog}: {type(exc).__name__}: {text} ({DEBUG_FLAG} or {DEBUG_ENV}=1: traceback)",
+          file=sys.stderr)
+    return type(exc).exit_code
+
+
+def run_verb(module_name: str, argv: list[str], prog: str, debug: bool) -> int:
+    """The verb's ``main(argv)``; a `WaveGoError` becomes one line and an exit status."""
+    try:
+        module = importlib.import_module(module_name)
+        rc: int = module.main(argv)
+    except WaveGoError as exc:
+        if debug:
+            raise
+        return report(exc, prog)
+    return rc
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = list(sys.argv[1:] if argv is None else argv)
+    args, debug = split_debug(list(sys.argv[1:] if argv is None else argv))
+    debug = debug or debug_from_env()
     if args and args[0] in ("-h", "--help"):
         print(USAGE)
         return 0
@@ -101,9 +146,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for n in (2, 1):
         key = tuple(args[:n])
         if key in VERBS:
-            module = importlib.import_module(VERBS[key])
-            rc: int = module.main(args[n:])
-            return rc
+            return run_verb(VERBS[key], args[n:], f"wavego {' '.join(key)}", debug)
     print(f"wavego: unknown verb {' '.join(args[:2])!r}\n\n{USAGE}", file=sys.stderr)
     return 2
 

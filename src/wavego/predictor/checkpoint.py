@@ -41,6 +41,8 @@ _PICKLE_SUFFIXES = (".pt", ".pth", ".pkl", ".pickle", ".ckpt", ".bin", ".tar")
 class CheckpointError(WaveGoError, ValueError):
     """A checkpoint is missing, tampered with, or not in the safe format."""
 
+    exit_code = 2  # the checkpoint the invocation names is unusable
+
     def __init__(self, path: str | Path, reason: str) -> None:
         self.path = str(path)
         self.reason = reason

@@ -62,6 +62,8 @@ _PICKLE_MAGIC = (b"\x80", b"PK\x03\x04")  # pickle protocol 2+, zip (torch.save)
 class GoalHeadError(WaveGoError, ValueError):
     """A goal-head checkpoint is missing, tampered with, or not in the safetensors format."""
 
+    exit_code = 2  # the checkpoint the invocation names is unusable
+
 
 # ---------------------------------------------------------------------------------- config
 @dataclass(frozen=True)

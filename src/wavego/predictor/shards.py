@@ -117,6 +117,8 @@ def fill_optional(tensors: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 class ShardError(WaveGoError, ValueError):
     """A shard or index on disk is missing, malformed or does not match its recorded hash."""
 
+    exit_code = 2  # the data folder the invocation names is unusable
+
 
 @dataclass(frozen=True)
 class ShardEntry:

@@ -30,6 +30,7 @@ MAX_SECONDS = 1e7
 MAX_COUNT = 10**9
 MAX_VARIATION = 1e6
 _K = re.compile(r"[0-9]{1,3}")  # a prefix length K as the key of k_selected
+_HINT = "fix or remove the line, or start afresh with a new --out"
 
 
 def _bool(name: str, value: Any) -> None:
@@ -143,7 +144,7 @@ class LedgerRow:
     def from_dict(d: Any) -> LedgerRow:
         """Decode one JSON object; InvalidValue names the first bad field."""
         if not isinstance(d, dict):
-            raise InvalidValue("<line>", type(d).__name__, "expected a JSON object")
+            raise InvalidValue("<line>", d, f"expected a JSON object, got {type(d).__name__}")
         names = [f.name for f in dataclasses.fields(LedgerRow)]
         for name in names:
             if name not in d:
@@ -208,11 +209,10 @@ def read_ledger(path: str | Path) -> tuple[list[LedgerRow], int]:
         try:
             value = _decode_line(data[pos:end])
         except ValueError as e:
-            raise LedgerFileError(str(path), line_no, "<json>", f"{e}; fix or remove the "
-                                  "line, or start afresh with a new --out") from None
+            raise LedgerFileError(str(path), line_no, "<json>", f"{e}; {_HINT}") from None
         try:
             rows.append(LedgerRow.from_dict(value))
         except InvalidValue as e:
-            raise LedgerFileError(str(path), line_no, e.field, str(e)) from None
+            raise LedgerFileError(str(path), line_no, e.field, f"{e}; {_HINT}") from None
         pos = end + 1
     return rows, pos

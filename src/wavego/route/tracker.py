@@ -17,8 +17,9 @@ Registration (`wavego.route.register`) corrects the odometry with what the robot
 next node's depth image is aligned with the live LiDAR scan, and an unambiguous match moves
 the whole route (a rigid correction, route frame → odometry frame) so that node sits where the
 scan says. On the way it runs once per `TrackerConfig.register_every` metres travelled; once
-less than `register_goal` of route is left it registers the goal node at every update, and
-from the first goal match on the fix says ``registered`` — its distance to the goal is then a
+less than `register_goal` of route is left it registers the goal node at every update (or,
+when the goal's view is refused, a node within `goal_anchor` of route before it), and from
+the first such match on the fix says ``registered`` — its distance to the goal is then a
 measurement, not dead reckoning (the reasoner stops on it).
 
 A second hook, not built: a `NodeCorrector` may propose a node index from the current camera
@@ -75,9 +76,10 @@ class TrackerConfig:
     register: RegisterConfig | None = DEFAULT_REGISTER  # None: odometry alone
     register_every: float = 1.0  # m travelled between registrations on the way
     register_goal: float = 2.0  # m of route left: register the goal node at every update
+    goal_anchor: float = 1.0  # m of route before the goal whose nodes may stand in for it
 
     def __post_init__(self) -> None:
-        for name in ("reach", "corridor", "register_every", "register_goal"):
+        for name in ("reach", "corridor", "register_every", "register_goal", "goal_anchor"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or not (
                     math.isfinite(value) and value > 0):
@@ -160,24 +162,38 @@ class RouteTracker:
         return self.fix
 
     def _register(self, pose: Pose, scan: Scan, config: RegisterConfig) -> None:
-        """Match a node against ``scan`` when due; on a match, move the route onto it."""
+        """Match a node against ``scan`` when due; on a match, move the route onto it.
+        Near the goal: the goal node, else (its view refused, e.g. one flat wall) the nodes
+        within `goal_anchor` of route before it, nearest first — any of them fixes the
+        goal's position to within that short stretch of route."""
         r = self.route
         near_goal = self.fix is not None and self.fix.remaining <= self.config.register_goal
-        j = r.n - 1 if near_goal else self.index
         if not near_goal and self._last_try is not None and math.dist(
                 pose[:2], self._last_try[:2]) < self.config.register_every:
             return
         self._last_try = pose
+        if near_goal:
+            anchors = [j for j in range(r.n - 1, 0, -1)
+                       if r.length - float(r.arc[j]) <= self.config.goal_anchor]
+        else:
+            anchors = [self.index]
+        points = scan_points(scan[0], scan[1], config)
+        for j in anchors:
+            if self._match(j, pose, points, config):
+                self.registered = self.registered or near_goal
+                return
+
+    def _match(self, j: int, pose: Pose, points: F64, config: RegisterConfig) -> bool:
+        r = self.route
         node = (float(self.poses[j, 0]), float(self.poses[j, 1]), float(self.poses[j, 2]))
         if j not in self._views:
             self._views[j] = view_points(r.depth[j], config=config)
         self.attempts += 1
         raw = (float(r.poses[j, 0]), float(r.poses[j, 1]), float(r.poses[j, 2]))
         others = () if self.correction == (0.0, 0.0, 0.0) else (relative(pose, raw),)
-        match = register(self._views[j], scan_points(scan[0], scan[1], config),
-                         relative(pose, node), config, others)
+        match = register(self._views[j], points, relative(pose, node), config, others)
         if match is None:
-            return
+            return False
         self.matches += 1
         seen = compose(pose, (match.dx, match.dy, match.dyaw))  # the node, odometry frame
         p = r.poses[j]
@@ -190,7 +206,7 @@ class RouteTracker:
         out[:, 1] = cy + s * r.poses[:, 0] + c * r.poses[:, 1]
         out[:, 2] = np.arctan2(np.sin(r.poses[:, 2] + cyaw), np.cos(r.poses[:, 2] + cyaw))
         self.poses = out
-        self.registered = self.registered or j == r.n - 1
+        return True
 
     def _advance(self, pose: Pose) -> int:
         r, cfg = self.route, self.config

@@ -19,6 +19,7 @@ from wavego.robot_spec import Mode
 from wavego.sim.episodes import EpisodeSpec
 from wavego.sim.planner import DEFAULT_PLANNER, ReferencePath, plan_path
 from wavego.sim.world import World
+from wavego.sim.yielding import expected_position
 
 
 @dataclass(frozen=True)
@@ -179,7 +180,7 @@ class Expert:
         for mv in w.movers:
             for k in range(1, int(cfg.yield_horizon / 0.2) + 1):
                 t = w.time + 0.2 * k
-                mx, my = mv.position_at(t)
+                mx, my = expected_position(mv, t)
                 travelled = speed * 0.2 * k
                 j = min(int(travelled / 0.1), len(ahead) - 1)
                 px, py = ahead[j] if len(ahead) else (x, y)
@@ -194,7 +195,7 @@ class Expert:
         w = self.world
         x, y, yaw = w.pose()
         for mv in w.movers:
-            mx, my = mv.position_at(w.time + 0.8)
+            mx, my = expected_position(mv, w.time + 0.8)
             if math.hypot(x - mx, y - my) < mv.radius + 0.5:
                 ahead = math.cos(math.atan2(my - y, mx - x) - yaw)
                 if self._clear_behind(-0.3 if ahead > 0 else 0.3):

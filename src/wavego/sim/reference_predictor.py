@@ -40,6 +40,7 @@ from wavego.sim.groundtruth import ObstacleOracle
 from wavego.sim.planner import DEFAULT_PLANNER, ReferencePath, plan_tracking_path
 from wavego.sim.scene import SceneGrid
 from wavego.sim.world import World, mode_collision_mask
+from wavego.sim.yielding import expected_position
 from wavego.types import HORIZON, Prediction, Subgoal
 
 LATENT_DIM = 8  # dx, dy, dyaw, v, wz, one-hot(mode) x 3
@@ -344,7 +345,7 @@ class ReferencePredictor:
     def _meets_mover(self, x: float, y: float, t: float) -> bool:
         reach = self.robot.length / 2.0 + self.cfg.yield_margin
         for mv in self.world.movers:
-            mx, my = mv.position_at(t)
+            mx, my = expected_position(mv, t)
             if math.hypot(x - mx, y - my) < mv.radius + reach:
                 return True
         return False
@@ -363,7 +364,7 @@ class ReferencePredictor:
         times = t0 + cfg.step_s * np.arange(1, h + 1)
         half = self.robot.length / 2.0
         for mv in self.world.movers:
-            pos = np.array([mv.position_at(float(t)) for t in times])  # (H, 2)
+            pos = np.array([expected_position(mv, float(t)) for t in times])  # (H, 2)
             gap = np.hypot(xs - pos[:, 0], ys - pos[:, 1]) - mv.radius - half
             mover = np.maximum(mover, np.clip(1.0 - gap / cfg.mover_scale, 0.0, 1.0))
         # a step that holds still carries no mover hazard: it does what K = 0 (stop and

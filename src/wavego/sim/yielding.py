@@ -33,9 +33,24 @@ import bisect
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Protocol
 
 from wavego.errors import ConfigError
 from wavego.sim.schedule import MovingObstacle
+
+
+class _Positioned(Protocol):
+    def position_at(self, t: float) -> tuple[float, float]: ...
+
+
+def expected_position(mover: _Positioned, t: float) -> tuple[float, float]:
+    """Where a privileged planner expects ``mover`` at world time ``t``: its intent when it
+    has one (`YieldingMover.intended_at`), else its schedule."""
+    intended = getattr(mover, "intended_at", None)
+    if intended is not None:
+        out: tuple[float, float] = intended(t)
+        return out
+    return mover.position_at(t)
 
 _SAMPLE_S = 0.1  # s between the mover's own future positions checked against the robot
 _FREED_S = 0.5  # s of walking after which a mover no longer counts as blocked
@@ -98,6 +113,16 @@ class YieldingMover:
     def position_at(self, t: float) -> tuple[float, float]:
         """Where the mover is (past) or would be if left alone (future) at world time t."""
         return self.base.position_at(self._clock(t))
+
+    def intended_at(self, t: float) -> tuple[float, float]:
+        """Where the mover means to be at world time t, as a person's intent reads: while it
+        holds for the robot it stays where it stands (it walks on only once the robot has
+        left its way); otherwise as `position_at`. What a privileged planner should plan on:
+        planning on `position_at` (walking on) makes a robot wait for a mover that waits
+        for it."""
+        if t > self._t and self._rate == 0.0:
+            return self.base.position_at(self._s)
+        return self.position_at(t)
 
     def velocity_at(self, t: float) -> tuple[float, float]:
         """Its walking velocity at t (zero while it yields)."""

@@ -60,10 +60,11 @@ _FREED_S = 0.5  # s of walking after which a mover no longer counts as blocked
 class YieldConfig:
     """How movers react to the robot (see the module docstring)."""
 
-    # off by default: the privileged expert and reference predictor plan on the movers'
-    # schedules and wait for a mover that would come near; a mover that waits for them in
-    # turn stands off with them (measured, docs/simulator.md). On: `SimConfig(movers=...)`.
-    enabled: bool = False
+    # on for every method (issue 15). The privileged expert and reference predictor read a
+    # mover's intent (`intended_at`), so they do not wait for a mover that waits for them:
+    # reference through the executor on dynamic_ood 71.7 % / 37.3 collisions per 100 m with
+    # fixed schedules, 93.9 % / 9.9 with this rule (docs/simulator.md). Off: fixed schedules
+    enabled: bool = True
     gap: float = 0.3  # m a mover keeps between its surface and the robot's footprint
     lookahead: float = 1.0  # s of its own walk ahead that it checks against the robot
     patience: float = 2.0  # s of waiting before the mover turns back

@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, replace
+from collections import Counter
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -74,6 +75,10 @@ class EpisodeResult:
     wall_s: float
     audit_records: int
     config: dict[str, Any]
+    # new collisions by what was hit (mover, wall, clutter, step, ...) and how the movers
+    # behaved (`wavego.sim.yielding`): what a dynamic-OOD collision figure is made of
+    contacts: dict[str, int] = field(default_factory=dict)
+    movers: dict[str, Any] = field(default_factory=dict)
     version: int = RESULT_VERSION
 
     def to_dict(self) -> dict[str, Any]:
@@ -140,7 +145,7 @@ def run_episode(episode: EpisodeSpec, config: RunConfig, out_dir: str | Path,
         reaction_checks=monitor.checks, invalidation=config.invalidation.value,
         done_declared=done, ticks=runtime.counters.ticks, sim_s=world.time,
         wall_s=time.perf_counter() - t_wall, audit_records=klog.dispatched + klog.rejected,
-        config=_config_dict(config))
+        config=_config_dict(config), contacts=_contacts(world), movers=_movers(world))
     trace.append(world.pose()[:2])
     write_json_atomic(out / "trajectory.json",
                       {"every_ticks": TRACE_EVERY,
@@ -169,6 +174,17 @@ def _loop(env: ImageNavEnv, world: World, plant: SimPlant, runtime: Runtime,
             return True
     monitor.finish()
     return False
+
+
+def _contacts(world: World) -> dict[str, int]:
+    return dict(sorted(Counter(str(e.kind) for e in world.tally.contact_events).items()))
+
+
+def _movers(world: World) -> dict[str, Any]:
+    out: dict[str, Any] = {"yielding": world.cfg.movers.enabled, "n": len(world.movers)}
+    for key in ("yields", "turns", "insists"):
+        out[key] = sum(int(getattr(mv, key, 0)) for mv in world.movers)
+    return out
 
 
 def _config_dict(config: RunConfig) -> dict[str, Any]:

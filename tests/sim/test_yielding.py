@@ -68,3 +68,23 @@ def test_yield_config_is_validated() -> None:
         YieldConfig(gap=0.0)
     with pytest.raises(ConfigError, match="lookahead"):
         YieldConfig(lookahead=-1.0)
+
+
+def test_a_planner_reads_intent_a_holding_mover_stays_put() -> None:
+    """`expected_position`: while the mover holds for the robot, its intended future is
+    where it stands (`position_at` extrapolates walking on); a walking mover's intent is its
+    walk; a plain schedule answers from the schedule."""
+    from wavego.sim.yielding import expected_position
+
+    base = _mover()
+    mv = YieldingMover(base, YieldConfig(enabled=True))
+    robot = (3.0, 0.0, math.pi / 2)
+    t = _run(mv, robot, 1.8)  # holding by now, short of its patience
+    here = mv.position_at(t)
+    assert mv.yields > 0
+    assert expected_position(mv, t + 1.0) == pytest.approx(here)
+    assert mv.position_at(t + 1.0)[0] > here[0] + 0.5  # the schedule walks on
+    free = YieldingMover(base, YieldConfig(enabled=True))
+    t2 = _run(free, (0.0, 5.0, 0.0), 1.0)
+    assert expected_position(free, t2 + 1.0) == pytest.approx(free.position_at(t2 + 1.0))
+    assert expected_position(base, 4.0) == pytest.approx(base.position_at(4.0))

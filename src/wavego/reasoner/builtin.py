@@ -17,7 +17,8 @@ Route setting (``route=``, a `wavego.route.tracker.LiveRoute` or anything with i
 odometry, so it reads it through the route source) and c_t carries the next node
 (`TaskState.next_node`); p is route progress; goal evidence counts only once the next node is
 the route's last (the goal) or less than ``route_goal_window`` of route is left (odometry
-drift), so a look-alike room on the way cannot stop the robot; once the tracker has
+drift) or, the goal registered, it lies that close in a straight line (a robot whose tracker
+fell behind on the route), so a look-alike room on the way cannot stop the robot; once the tracker has
 registered the goal node on a LiDAR scan (`RouteFix.registered`) the evidence is the measured
 distance instead (within ``registered_radius``: 1, else 0). Then:
 explore (following the route) → approach as soon as the goal is near (as above) → stop on the
@@ -126,7 +127,8 @@ class BuiltinReasoner:
         prev = context.previous
         chain = task_chain(context.terminal_mode)
         subgoal = prev.subgoal if prev.dependencies == chain else Subgoal.EXPLORE
-        near = fix.last or fix.remaining <= cfg.route_goal_window
+        near = fix.last or fix.remaining <= cfg.route_goal_window or (
+            fix.registered and fix.goal_distance <= cfg.route_goal_window)
         if fix.registered:  # the goal's position is measured
             sim = 1.0 if fix.goal_distance <= cfg.registered_radius else 0.0
         else:

@@ -167,7 +167,10 @@ class RouteTracker:
         within `goal_anchor` of route before it, nearest first — any of them fixes the
         goal's position to within that short stretch of route."""
         r = self.route
-        near_goal = self.fix is not None and self.fix.remaining <= self.config.register_goal
+        # near the goal along the route, or in a straight line (a robot that left the
+        # route's way — the tracker's index behind — still gets the goal measured)
+        near_goal = self.fix is not None and min(
+            self.fix.remaining, self.fix.goal_distance) <= self.config.register_goal
         if not near_goal and self._last_try is not None and math.dist(
                 pose[:2], self._last_try[:2]) < self.config.register_every:
             return

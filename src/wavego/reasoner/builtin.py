@@ -18,9 +18,9 @@ odometry, so it reads it through the route source) and c_t carries the next node
 (`TaskState.next_node`); p is route progress; goal evidence counts only once the next node is
 the route's last (the goal) or less than ``route_goal_window`` of route is left (odometry
 drift) or, the goal registered, it lies that close in a straight line (a robot whose tracker
-fell behind on the route), so a look-alike room on the way cannot stop the robot; once the tracker has
-registered the goal node on a LiDAR scan (`RouteFix.registered`) the evidence is the measured
-distance instead (within ``registered_radius``: 1, else 0). Then:
+fell behind on the route), so a look-alike room on the way cannot stop the robot; once the
+tracker has registered the goal node on a LiDAR scan (`RouteFix.registered`) the evidence is
+the measured distance instead (within ``registered_radius``: 1, else 0). Then:
 explore (following the route) → approach as soon as the goal is near (as above) → stop on the
 goal evidence as above (the terminal-event head's cue, when the predictor has one) → as
 above. There is no approach → explore: the route, not the view, says where the goal is.

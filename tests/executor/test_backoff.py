@@ -7,7 +7,7 @@ import numpy as np
 from pointbot import ConstPredictor, Disc, PointBot, ZeroRisk, goal_image
 
 from wavego.executor import FixedK, Runtime, RuntimeConfig, drive_plant
-from wavego.executor.backoff import plan_clearing, ring_gaps
+from wavego.executor.backoff import plan_clearing, plan_retry_move, ring_gaps
 from wavego.executor.config import BackoffConfig
 from wavego.reasoner import initial_task_state
 from wavego.robot_spec import DEFAULT_ROBOT, Mode
@@ -90,3 +90,35 @@ def test_no_clearing_move_runs_on_stale_sensing() -> None:
         if r.note.startswith("clearing move ("):
             assert r.obs.t - r.obs.lidar_stamp <= max_age + 1e-9
     assert all(abs(v) < 1e-9 for _, v3 in bot.applied if _ > 0.5 for v in v3)
+
+
+def test_a_refused_retry_drives_on_far_enough_then_the_change_is_retried() -> None:
+    """A mode change that failed (the controller never confirms it) is refused until the robot
+    has moved `retry_distance`; a predictor that only proposes it again would stand for ever.
+    The executor drives straight on (forward: clear) just that far, audited as its own
+    drive, and then dispatches the change again."""
+    bot = PointBot(mode=Mode.WALK, mode_fails=True)
+    pred = ConstPredictor((0.0, 0.0, 0.0), event_at=0, event_mode=Mode.WHEEL)
+    rt = Runtime(predictor=pred, risk=ZeroRisk(), selector=FixedK(16), goal_image=goal_image(),
+                 task_state=initial_task_state(None), config=RuntimeConfig())
+    drive_plant(rt, bot, 600)
+    recs = rt.audit.records  # type: ignore[attr-defined]
+    moves = [r for r in recs if r.note == "clearing move (gate_valid)"]
+    assert moves and moves[0].a_exec[0] > 0 and moves[0].prediction_id == -1
+    assert rt.counters.transitions_dispatched >= 2  # retried after the move
+    assert bot.x >= RuntimeConfig().gate.retry_distance - 0.02  # it really moved on
+    off = RuntimeConfig(backoff=BackoffConfig(enabled=False))
+    bot2 = PointBot(mode=Mode.WALK, mode_fails=True)
+    rt2 = Runtime(predictor=ConstPredictor((0.0, 0.0, 0.0), event_at=0, event_mode=Mode.WHEEL),
+                  risk=ZeroRisk(), selector=FixedK(16), goal_image=goal_image(),
+                  task_state=initial_task_state(None), config=off)
+    drive_plant(rt2, bot2, 600)
+    assert rt2.counters.transitions_dispatched == 1 and abs(bot2.x) < 1e-6
+
+
+def test_a_retry_move_backs_off_when_ahead_is_blocked() -> None:
+    cfg = BackoffConfig()
+    plan = plan_retry_move(0.3, False, True, DEFAULT_ROBOT.limits[Mode.CROUCH], cfg)
+    assert plan is not None and plan.drive[0] < 0
+    assert abs(abs(plan.drive[0]) * plan.duration - 0.3) < 1e-9
+    assert plan_retry_move(0.3, False, False, DEFAULT_ROBOT.limits[Mode.CROUCH], cfg) is None

@@ -7,6 +7,11 @@ Two situations leave a robot that only ever gets the same proposal standing for 
   predictor proposes the same event from the same place, the gate refuses it again.
 - **boxed in**: the per-tick checks cancel every proposal (clearance, emergency stop) before a
   single command step completes, several times in a row.
+- **a refused retry**: a mode change failed here (e.g. standing up under a barrier: the head
+  strikes, the transition is undone) and the gate refuses it again until the robot has moved
+  `GateConfig.retry_distance`; a predictor that only proposes the change again never moves.
+  Then the clearing move is straight on (forward when the swept path is clear, else back),
+  in the current mode, just far enough (`plan_retry_move`).
 
 Then the executor itself plans a clearing move: among the straight directions the current mode
 admits (a wheeled mode cannot strafe), the shortest move at a slow speed that widens the
@@ -85,6 +90,18 @@ def plan_clearing(px: F64, py: F64, half_length: float, half_width: float,
         return None
     distance, gap, drive = best
     return ClearingPlan(drive, distance / cfg.speed, gap)
+
+
+def plan_retry_move(distance: float, forward_clear: bool, backward_clear: bool,
+                    limits: ModeLimits, cfg: BackoffConfig) -> ClearingPlan | None:
+    """The move that lets a failed mode change be retried: straight on for ``distance`` m
+    (forward when that is clear, else backward), in the current mode, at the clearing
+    speed; None when neither way is clear or the mode cannot drive straight."""
+    for sign, ok in ((1.0, forward_clear), (-1.0, backward_clear)):
+        drive = (sign * cfg.speed, 0.0, 0.0)
+        if ok and limits.admits(drive):
+            return ClearingPlan(drive, distance / cfg.speed, math.nan)
+    return None
 
 
 def _better(cand: tuple[float, float, Drive], best: tuple[float, float, Drive] | None,

@@ -100,6 +100,14 @@ class TransitionGate:
             self._moved += obs.proprio.planar_speed * max(obs.t - self._last_t, 0.0)
         self._last_t = obs.t
 
+    def retry_blocked(self, mode: Mode, target_mode: Mode | None) -> float | None:
+        """m still to travel before ``mode`` → ``target_mode`` may be retried (None: not
+        blocked by the retry rule)."""
+        if self._failed != (mode, target_mode):
+            return None
+        left = self._cfg.retry_distance - self._moved
+        return left if left > 0.0 else None
+
     def note_failed(self, src: Mode, dst: Mode) -> None:
         """A dispatched ``src`` → ``dst`` change was not confirmed: not again from here."""
         self._failed, self._moved = (src, dst), 0.0

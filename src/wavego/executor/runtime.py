@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 from wavego.errors import InvalidValue
 from wavego.executor.audit import AuditSink, MemoryAudit
-from wavego.executor.backoff import ClearingPlan, plan_clearing
+from wavego.executor.backoff import ClearingPlan, plan_clearing, plan_retry_move
 from wavego.executor.checks import CheckInput, RuntimeChecks
 from wavego.executor.clearance import ClearanceChecker
 from wavego.executor.config import RuntimeConfig
@@ -325,6 +325,10 @@ class Runtime:
             if gamma.veto is VetoCode.GATE_CLEAR:  # too close to something: move away first
                 self._start_clearing(obs, gamma.veto, self.config.gate.clearance
                                      + self.config.backoff.gate_extra)
+            elif is_mode:  # failed here before: drive on far enough to allow the retry
+                left = self._gate.retry_blocked(obs.mode, step.mode)
+                if left is not None:
+                    self._start_retry_move(obs, gamma.veto, left)
             return self._hold_stop(obs, gamma.veto, "event refused")
         cmd = Command(kind=step.kind, posture=step.posture, mode=step.mode, stamp=obs.t,
                       ttl=self.robot.command_ttl, offset=step.offset,
@@ -404,6 +408,18 @@ class Runtime:
         geom = self._clearance.scan(obs)
         plan = plan_clearing(geom.px, geom.py, self.robot.length / 2.0, self.robot.width / 2.0,
                              self.robot.limits[obs.mode], need, cfg)
+        if plan is not None:
+            self._clearing = _Clearing(plan, reason)
+
+    def _start_retry_move(self, obs: Observation, reason: VetoCode, distance: float) -> None:
+        cfg = self.config.backoff
+        if not cfg.enabled or obs.proprio.transition_active:
+            return
+        d = distance + cfg.resolution
+        fwd, back = ((cfg.speed * k, 0.0, 0.0) for k in (1.0, -1.0))
+        plan = plan_retry_move(d, self._clearance.swept_clear(obs, fwd, d / cfg.speed),
+                               self._clearance.swept_clear(obs, back, d / cfg.speed),
+                               self.robot.limits[obs.mode], cfg)
         if plan is not None:
             self._clearing = _Clearing(plan, reason)
 

@@ -29,15 +29,10 @@ from scipy.spatial import cKDTree
 from wavego._angles import wrap
 from wavego.errors import ConfigError, ShapeError
 from wavego.robot_spec import DEFAULT_ROBOT, CameraMount
+from wavego.route.memory import _positive
 from wavego.types import F32, F64
 
 Pose = tuple[float, float, float]
-
-
-def _positive(name: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not (
-            math.isfinite(value) and value > 0):
-        raise ConfigError(name, value, "must be a finite number > 0")
 
 
 @dataclass(frozen=True)

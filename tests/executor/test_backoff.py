@@ -118,7 +118,9 @@ def test_a_refused_retry_drives_on_far_enough_then_the_change_is_retried() -> No
 
 def test_a_retry_move_backs_off_when_ahead_is_blocked() -> None:
     cfg = BackoffConfig()
-    plan = plan_retry_move(0.3, False, True, DEFAULT_ROBOT.limits[Mode.CROUCH], cfg)
+    behind_only = lambda drive, s: drive[0] < 0  # noqa: E731 (a swept check: only back is clear)
+    plan = plan_retry_move(0.3, behind_only, DEFAULT_ROBOT.limits[Mode.CROUCH], cfg)
     assert plan is not None and plan.drive[0] < 0
     assert abs(abs(plan.drive[0]) * plan.duration - 0.3) < 1e-9
-    assert plan_retry_move(0.3, False, False, DEFAULT_ROBOT.limits[Mode.CROUCH], cfg) is None
+    assert plan_retry_move(0.3, lambda drive, s: False, DEFAULT_ROBOT.limits[Mode.CROUCH],
+                           cfg) is None

@@ -23,6 +23,7 @@ from wavego.executor.config import (
 )
 from wavego.executor.counters import Counters
 from wavego.executor.gate import FACTORS, GateOutcome, TransitionGate
+from wavego.executor.loop import drive_plant
 from wavego.executor.prefix import PrefixStep, Validity, build_steps, first_event, prefix_validity
 from wavego.executor.protocols import (
     Plant,
@@ -33,7 +34,7 @@ from wavego.executor.protocols import (
     RiskEstimator,
 )
 from wavego.executor.risk import HeuristicRiskEstimator, HeuristicWeights, prefix_risk
-from wavego.executor.runtime import Runtime, drive_plant
+from wavego.executor.runtime import Runtime
 from wavego.executor.selectors import (
     EntropyK,
     FixedK,

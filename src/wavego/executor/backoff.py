@@ -25,6 +25,7 @@ measures it: along each beam, from the footprint edge.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -92,15 +93,17 @@ def plan_clearing(px: F64, py: F64, half_length: float, half_width: float,
     return ClearingPlan(drive, distance / cfg.speed, gap)
 
 
-def plan_retry_move(distance: float, forward_clear: bool, backward_clear: bool,
+def plan_retry_move(distance: float, clear: Callable[[Drive, float], bool],
                     limits: ModeLimits, cfg: BackoffConfig) -> ClearingPlan | None:
     """The move that lets a failed mode change be retried: straight on for ``distance`` m
-    (forward when that is clear, else backward), in the current mode, at the clearing
-    speed; None when neither way is clear or the mode cannot drive straight."""
-    for sign, ok in ((1.0, forward_clear), (-1.0, backward_clear)):
+    (forward when ``clear(drive, seconds)`` says its swept path is clear, else backward), in
+    the current mode, at the clearing speed; None when neither way is clear or the mode
+    cannot drive straight."""
+    duration = distance / cfg.speed
+    for sign in (1.0, -1.0):
         drive = (sign * cfg.speed, 0.0, 0.0)
-        if ok and limits.admits(drive):
-            return ClearingPlan(drive, distance / cfg.speed, math.nan)
+        if limits.admits(drive) and clear(drive, duration):
+            return ClearingPlan(drive, duration, math.nan)
     return None
 
 

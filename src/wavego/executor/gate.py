@@ -135,8 +135,8 @@ class TransitionGate:
         clear = self._clearance.ring_clear(obs, cfg.clearance)
         goal = goal_factor(task, kind, target_mode, target_height, current_height,
                            terminal_mode, cfg, suspended)
-        retry_too_soon = (kind is CommandKind.MODE and self._failed == (p.mode, target_mode)
-                          and self._moved < cfg.retry_distance)
+        retry_too_soon = (kind is CommandKind.MODE
+                          and self.retry_blocked(p.mode, target_mode) is not None)
         valid = self._valid(obs, kind, target_mode, target_height) and not retry_too_soon
         return GateOutcome(fresh, stable, clear, goal, valid)
 

@@ -36,7 +36,6 @@ from wavego.executor.ids import IdCounter
 from wavego.executor.prefix import PrefixStep, build_steps, fresh, prefix_validity, queued_drives
 from wavego.executor.protocols import (
     Action4,
-    Plant,
     PredictionContext,
     Predictor,
     Reasoner,
@@ -325,10 +324,8 @@ class Runtime:
             if gamma.veto is VetoCode.GATE_CLEAR:  # too close to something: move away first
                 self._start_clearing(obs, gamma.veto, self.config.gate.clearance
                                      + self.config.backoff.gate_extra)
-            elif is_mode:  # failed here before: drive on far enough to allow the retry
-                left = self._gate.retry_blocked(obs.mode, step.mode)
-                if left is not None:
-                    self._start_retry_move(obs, gamma.veto, left)
+            elif is_mode and (left := self._gate.retry_blocked(obs.mode, step.mode)):
+                self._start_clearing(obs, gamma.veto, retry=left)  # failed here: drive on
             return self._hold_stop(obs, gamma.veto, "event refused")
         cmd = Command(kind=step.kind, posture=step.posture, mode=step.mode, stamp=obs.t,
                       ttl=self.robot.command_ttl, offset=step.offset,
@@ -400,26 +397,22 @@ class Runtime:
 
     # ------------------------------------------------------------ clearing moves
 
-    def _start_clearing(self, obs: Observation, reason: VetoCode, need: float) -> None:
-        """Plan a clearing move towards a free gap of ``need`` m (none when impossible)."""
+    def _start_clearing(self, obs: Observation, reason: VetoCode, need: float = 0.0,
+                        retry: float | None = None) -> None:
+        """Plan a clearing move towards a free gap of ``need`` m or, with ``retry``, straight
+        on that far so a failed mode change may be retried (none when impossible)."""
         cfg = self.config.backoff
         if not cfg.enabled or obs.proprio.transition_active:
             return
-        geom = self._clearance.scan(obs)
-        plan = plan_clearing(geom.px, geom.py, self.robot.length / 2.0, self.robot.width / 2.0,
-                             self.robot.limits[obs.mode], need, cfg)
-        if plan is not None:
-            self._clearing = _Clearing(plan, reason)
-
-    def _start_retry_move(self, obs: Observation, reason: VetoCode, distance: float) -> None:
-        cfg = self.config.backoff
-        if not cfg.enabled or obs.proprio.transition_active:
-            return
-        d = distance + cfg.resolution
-        fwd, back = ((cfg.speed * k, 0.0, 0.0) for k in (1.0, -1.0))
-        plan = plan_retry_move(d, self._clearance.swept_clear(obs, fwd, d / cfg.speed),
-                               self._clearance.swept_clear(obs, back, d / cfg.speed),
-                               self.robot.limits[obs.mode], cfg)
+        limits = self.robot.limits[obs.mode]
+        if retry is not None:
+            plan = plan_retry_move(retry + cfg.resolution,
+                                   lambda drive, s: self._clearance.swept_clear(obs, drive, s),
+                                   limits, cfg)
+        else:
+            geom = self._clearance.scan(obs)
+            plan = plan_clearing(geom.px, geom.py, self.robot.length / 2.0,
+                                 self.robot.width / 2.0, limits, need, cfg)
         if plan is not None:
             self._clearing = _Clearing(plan, reason)
 
@@ -599,14 +592,3 @@ class Runtime:
         self._write(obs, _RecordSpec(CommandKind.DRIVE, True, veto, prediction=pred,
                                      selection=sel, note=note[:300]))
 
-
-def drive_plant(runtime: Runtime, plant: Plant, ticks: int) -> Observation:
-    """Run ``ticks`` controller ticks of ``runtime`` on ``plant``; returns the last observation.
-
-    The first plant tick gets no command (the plant's TTL guard holds zero drive); after that
-    the command decided on each delivered observation is published in the same tick.
-    """
-    obs = plant.tick(None)
-    for _ in range(ticks):
-        obs = plant.tick(runtime.tick(obs))
-    return obs

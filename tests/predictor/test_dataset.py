@@ -122,3 +122,29 @@ def test_a_tampered_shard_is_refused(folder: Path, tmp_path: Path) -> None:
     (copy / victim).write_bytes(bytes(data))
     with pytest.raises(ShardError, match=victim):
         ShardDataset(copy)
+
+
+def test_homing_marks_the_last_node_while_the_goal_is_still_away() -> None:
+    from wavego.predictor.batch import DISP_DIM, NODE_DIM, NODE_LAST
+    from wavego.predictor.tags import homing_bits
+
+    node = np.zeros((4, NODE_DIM), np.float32)
+    node[[0, 1, 3], NODE_LAST] = 1.0  # rows 0, 1, 3: the next node is the goal
+    disp = np.zeros((4, DISP_DIM), np.float32)
+    disp[:, 2:] = [[0.6, 0.0], [0.1, 0.1], [2.0, 0.0], [0.3, 0.3]]
+    valid = np.ones((4, 2), np.uint8)
+    valid[3, 1] = 0  # no goal label: never tagged
+    bits = homing_bits(node, disp, valid, homing_min=0.25)
+    assert bits.tolist() == [int(Tag.HOMING), 0, 0, 0]
+    assert homing_bits(node, disp, valid, homing_min=0.7).tolist() == [0, 0, 0, 0]
+
+
+def test_homing_is_a_state_not_an_onset_and_is_weighted(ds: ShardDataset) -> None:
+    from wavego.predictor.tags import ONSET_TAGS, tag_weights
+
+    assert Tag.HOMING not in ONSET_TAGS and Tag.HOMING in TAGS
+    windows = np.array([int(Tag.HOMING), 0, int(Tag.HOMING | Tag.FAILURE)], np.uint8)
+    w = tag_weights(windows, StratConfig(factors={"homing": 6.0, "failure": 9.0}))
+    assert w.tolist() == [6.0, 1.0, 9.0]
+    with pytest.raises(Exception, match="homing_min"):
+        StratConfig(homing_min=float("nan"))

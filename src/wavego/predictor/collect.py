@@ -48,7 +48,7 @@ from wavego.predictor.shards import (
     write_json_atomic,
     write_shard,
 )
-from wavego.predictor.tags import TAGS
+from wavego.predictor.tags import ONSET_TAGS
 from wavego.sim.env import ImageNavEnv
 from wavego.sim.episodes import SUITES, EpisodeSpec, make_suite
 from wavego.sim.noise import PERTURB_POLICY
@@ -191,7 +191,7 @@ def git_commit() -> str | None:
 def _counts(out: Path, entries: list[ShardEntry]) -> dict[str, Any]:
     """Totals over the finished shards (reads the small step/episode tensors back)."""
     events = np.zeros(len(EVENTS), np.int64)
-    tags = dict.fromkeys((str(t.name).lower() for t in TAGS), 0)
+    tags = dict.fromkeys((str(t.name).lower() for t in ONSET_TAGS), 0)
     collisions = successes = with_language = aborted = policy_steps = with_node = 0
     subgoals = np.zeros(len(SUBGOALS), np.int64)
     for e in entries:
@@ -201,7 +201,7 @@ def _counts(out: Path, entries: list[ShardEntry]) -> dict[str, Any]:
         if "step.node" in ts:
             with_node += int((ts["step.node"][:, NODE_ABSENT] == 0).sum())
         events += np.bincount(ts["step.event"].astype(np.int64), minlength=len(EVENTS))
-        for t in TAGS:
+        for t in ONSET_TAGS:
             tags[str(t.name).lower()] += int(((ts["step.onsets"] & int(t)) != 0).sum())
         collisions += int(ts["step.collided"].sum())
         policy_steps += int((ts["step.perturb"] == PERTURB_POLICY).sum())

@@ -28,7 +28,14 @@ from wavego.errors import ConfigError
 from wavego.predictor.batch import Batch
 from wavego.predictor.encoding import FRAME_DTYPES, gather_history
 from wavego.predictor.shards import ShardError, fill_optional, read_index, read_shard
-from wavego.predictor.tags import DEFAULT_STRAT, StratConfig, Tag, tag_weights, window_tags
+from wavego.predictor.tags import (
+    DEFAULT_STRAT,
+    StratConfig,
+    Tag,
+    homing_bits,
+    tag_weights,
+    window_tags,
+)
 from wavego.types import HORIZON
 
 _J = np.arange(1, HORIZON + 1)  # j = 1..H
@@ -74,6 +81,8 @@ def _load(folders: tuple[Path, ...], strat: StratConfig) -> _Store:
     onsets = arrays["step.onsets"]
     for lo, n in zip(step_off, n_steps, strict=True):
         windows[lo: lo + n] = window_tags(onsets[lo: lo + n], strat.before, strat.after)
+    windows |= homing_bits(arrays["step.node"], arrays["step.displacement"],
+                           arrays["step.displacement_valid"], strat.homing_min)
     return _Store(arrays, np.concatenate(f_offs), step_off, n_steps, windows,
                   tag_weights(windows, strat))
 

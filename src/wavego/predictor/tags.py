@@ -14,6 +14,15 @@ Collection stores, per command step, *raw event bits* computed from the world's 
 Each bit marks an *onset* step e. The dataset turns onsets into windows of anchors t with
 ``e - before < t <= e + after`` (the prediction from t covers e when ``before = HORIZON``) and
 gives an anchor the largest factor among the windows it lies in (1 outside every window).
+
+One tag is a *state*, not an onset, and is set when the dataset loads (`homing_bits`), from
+what every shard stores already:
+
+* ``HOMING`` — the next route node is the goal and the goal is still more than
+  ``homing_min`` away (truth, the displacement label): the last metre, where the robot must
+  drive home. Measured on the calib split before this tag (docs/predictor.md): 3 % of the
+  anchors, outnumbered 4 : 1 by the stationary terminal phase that shares their "next node is
+  the goal" input, and the model drove them at 0.18–0.29 m/s against the expert's 0.30–0.91.
 """
 
 from __future__ import annotations
@@ -25,6 +34,7 @@ from enum import IntFlag
 import numpy as np
 
 from wavego.errors import ConfigError
+from wavego.predictor.batch import NODE_LAST
 from wavego.sim.episodes import EpisodeSpec
 from wavego.sim.scene import Kind
 from wavego.sim.world import World
@@ -38,14 +48,16 @@ class Tag(IntFlag):
     STOPPING = 8
     MODE = 16
     FAILURE = 32
+    HOMING = 64  # a state (`homing_bits`), never an onset bit
 
 
 TAGS: tuple[Tag, ...] = tuple(Tag)
+ONSET_TAGS: tuple[Tag, ...] = tuple(t for t in TAGS if t is not Tag.HOMING)
 
 
 def _default_factors() -> dict[str, float]:
     return {"discovery": 3.0, "occlusion": 3.0, "appearance": 3.0, "stopping": 3.0,
-            "mode": 3.0, "failure": 4.0}
+            "mode": 3.0, "failure": 4.0, "homing": 8.0}
 
 
 @dataclass(frozen=True)
@@ -55,6 +67,7 @@ class StratConfig:
     factors: dict[str, float] = field(default_factory=_default_factors)
     before: int = HORIZON  # anchors up to this many steps before an onset (it is predicted)
     after: int = 4  # ... and this many after it (the reaction to it)
+    homing_min: float = 0.25  # m: the expert's goal tolerance (`ExpertConfig.goal_tolerance`)
 
     def __post_init__(self) -> None:
         names = {t.name.lower() for t in TAGS if t.name is not None}
@@ -68,12 +81,15 @@ class StratConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise ConfigError(name, value, "must be an integer >= 0")
+        if not (math.isfinite(self.homing_min) and self.homing_min >= 0.0):
+            raise ConfigError("homing_min", self.homing_min, "must be a finite number >= 0")
 
     def factor(self, tag: Tag) -> float:
         return self.factors.get(str(tag.name).lower(), 1.0)
 
     def to_dict(self) -> dict[str, object]:
-        return {"factors": dict(self.factors), "before": self.before, "after": self.after}
+        return {"factors": dict(self.factors), "before": self.before, "after": self.after,
+                "homing_min": self.homing_min}
 
 
 DEFAULT_STRAT = StratConfig()
@@ -186,7 +202,7 @@ def window_tags(onsets: np.ndarray, before: int, after: int) -> np.ndarray:
     """(T,) uint8 raw onset bits of one episode → (T,) bits of the windows each step lies in."""
     n = len(onsets)
     out = np.zeros(n, np.uint8)
-    for tag in TAGS:
+    for tag in ONSET_TAGS:
         idx = np.flatnonzero(onsets & int(tag))
         if idx.size == 0:
             continue
@@ -207,3 +223,14 @@ def tag_weights(windows: np.ndarray, config: StratConfig) -> np.ndarray:
         hit = (windows & int(tag)) != 0
         w[hit] = np.maximum(w[hit], f)
     return w
+
+
+def homing_bits(node: np.ndarray, displacement: np.ndarray, displacement_valid: np.ndarray,
+                homing_min: float) -> np.ndarray:
+    """(A,) uint8: `Tag.HOMING` where the next node (``node``, (A, NODE_DIM) `encode_node`)
+    is the goal and the true goal offset (``displacement[:, 2:]``, valid where
+    ``displacement_valid[:, 1]``) is longer than ``homing_min`` metres."""
+    last = np.asarray(node)[:, NODE_LAST] == 1
+    far = np.hypot(displacement[:, 2], displacement[:, 3]) > homing_min
+    hit = last & far & np.asarray(displacement_valid)[:, 1].astype(bool)
+    return np.where(hit, np.uint8(int(Tag.HOMING)), np.uint8(0)).astype(np.uint8)

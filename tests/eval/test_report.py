@@ -41,3 +41,26 @@ def test_report_marks_claims_and_writes_files(tmp_path: Path) -> None:
     assert "8. **cannot be judged**" in text and "4. **cannot be judged**" in text
     assert "not run" in text and "Missing: no calibration report" in text
     assert (tmp_path / "episodes.csv").read_text().count("\n") == 1 + 36
+
+
+def test_each_claim_states_its_tests_and_their_holm_adjusted_p(tmp_path: Path) -> None:
+    from wavego.eval.report import ALPHA, Claim, _Table, judge_claims
+
+    rows = {}
+    for s in ("id", "scene_ood", "dynamic_ood"):
+        rows[(s, "wavego")] = _rows(s, "wavego", 5, 1, 20, 0.1)
+        rows[(s, "navwam")] = _rows(s, "navwam", 2, 2, 30, 0.3)
+    res = Results(rows=rows, not_run={}, settling=[], cancellation=[],
+                  cancellation_summary=[], long_episode=None, calibration=None,
+                  sizes={"episodes": 6, "probes": 0, "goals": 1}, n_boot=20)
+    claims = judge_claims(_Table(res))
+    # claim 1: SR on three suites (McNemar each) and ID SPL (paired bootstrap) → 4 tests;
+    # 6 paired episodes cannot make 3 discordant pairs significant after Holm
+    c1 = claims[0]
+    assert c1.verdict == "holds" and c1.comparisons == 4
+    assert c1.holm_max_p is not None and c1.holm_max_p > ALPHA and c1.significant is False
+    assert claims[2].comparisons == 0 and claims[2].significant is None  # pooled estimates
+    text = write_report(res, tmp_path).read_text()
+    assert "4 paired test(s), a conjunction: largest Holm-adjusted p = " in text
+    assert "no paired test" in text
+    assert Claim(9, "x", "holds", "", 2, 0.01).significant is True

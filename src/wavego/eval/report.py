@@ -28,7 +28,7 @@ from wavego import paths
 from wavego._atomic import write_text
 from wavego.assembly import ABLATIONS, EVAL_SUITES, MAIN_METHODS, METHODS
 from wavego.eval.metrics import aggregate
-from wavego.eval.stats import bootstrap_ci, mcnemar_exact, pair_rows, paired_bootstrap
+from wavego.eval.stats import bootstrap_ci, holm, mcnemar_exact, pair_rows, paired_bootstrap
 
 Rows = list[dict[str, Any]]
 SUITE_LABEL = {"id": "ID", "scene_ood": "Scene-OOD", "dynamic_ood": "Dynamic-OOD"}
@@ -169,18 +169,32 @@ def latex(head: Sequence[str], body: Sequence[Sequence[str]], caption: str) -> s
 # ------------------------------------------------------------------ claims
 
 
+ALPHA = 0.05  # family-wise level of each claim's paired tests (Holm)
+
+
 @dataclass(frozen=True)
 class Claim:
+    """A claim judged on point estimates (``verdict``), with the paired tests behind it: a
+    claim is a conjunction of its ``comparisons`` tests, so it is *significant* when every
+    Holm-adjusted p is ≤ `ALPHA` (``holm_max_p`` ≤ `ALPHA`); None where it makes no test."""
+
     number: int
     text: str
     verdict: str  # "holds", "does not hold", "cannot be judged"
     evidence: str
+    comparisons: int = 0
+    holm_max_p: float | None = None
+
+    @property
+    def significant(self) -> bool | None:
+        return None if self.holm_max_p is None else self.holm_max_p <= ALPHA
 
 
-Judge = Callable[[_Table], tuple[bool | None, str]]
+# a judge returns its verdict and evidence; `_paired` appends each test's p-value to ``ps``
+Judge = Callable[[_Table, list[float]], tuple[bool | None, str]]
 
 
-def _paired(t: _Table, suite: str, a: str, b: str, key: str) -> str:
+def _paired(t: _Table, suite: str, a: str, b: str, key: str, ps: list[float]) -> str:
     ra, rb = t.res.rows.get((suite, a), []), t.res.rows.get((suite, b), [])
     if not ra or not rb:
         return ""
@@ -188,10 +202,13 @@ def _paired(t: _Table, suite: str, a: str, b: str, key: str) -> str:
     if key == "sr":
         pa, pb = pair_rows(ra, rb)
         mc = mcnemar_exact([bool(r["success"]) for r in pa], [bool(r["success"]) for r in pb])
+        ps.append(mc.p_value)
         return f"McNemar b={mc.b} c={mc.c} p={mc.p_value:.3f}"
     d = paired_bootstrap(ra, rb, key, rng, n_boot=max(200, t.res.n_boot // 2))
     if d.diff is None:
         return ""
+    if d.p_value is not None:
+        ps.append(d.p_value)
     p = "n/a" if d.p_value is None else f"{d.p_value:.3f}"
     return f"Δ={d.diff:+.3f}{_ci(d.ci, 3)} p={p}"
 
@@ -200,7 +217,7 @@ def _available(t: _Table, methods: Sequence[str], suite: str) -> list[str]:
     return [m for m in methods if t.has(suite, m)]
 
 
-def _claim1(t: _Table) -> tuple[bool | None, str]:
+def _claim1(t: _Table, ps: list[float]) -> tuple[bool | None, str]:
     parts, ok = [], True
     for s in EVAL_SUITES:
         ms = _available(t, MAIN_METHODS, s)
@@ -210,17 +227,17 @@ def _claim1(t: _Table) -> tuple[bool | None, str]:
         w, b = t.get(s, "wavego", "sr"), t.get(s, best, "sr")
         ok &= w is not None and b is not None and w > b
         parts.append(f"{s} SR {_fmt(w)} vs best baseline {best} {_fmt(b)} "
-                     f"({_paired(t, s, 'wavego', best, 'sr')})")
+                     f"({_paired(t, s, 'wavego', best, 'sr', ps)})")
     ms = _available(t, MAIN_METHODS, "id")
     best = max((m for m in ms if m != "wavego"), key=lambda m: t.get("id", m, "spl") or -1)
     w, b = t.get("id", "wavego", "spl"), t.get("id", best, "spl")
     ok &= w is not None and b is not None and w > b
     parts.append(f"ID SPL {_fmt(w)} vs {best} {_fmt(b)} "
-                 f"({_paired(t, 'id', 'wavego', best, 'spl')})")
+                 f"({_paired(t, 'id', 'wavego', best, 'spl', ps)})")
     return ok, "; ".join(parts)
 
 
-def _claim2(t: _Table) -> tuple[bool | None, str]:
+def _claim2(t: _Table, ps: list[float]) -> tuple[bool | None, str]:
     gains = {}
     for s in EVAL_SUITES:
         ms = [m for m in _available(t, MAIN_METHODS, s) if m != "wavego"]
@@ -232,7 +249,7 @@ def _claim2(t: _Table) -> tuple[bool | None, str]:
     return ok, ", ".join(f"{s} gain {g:+.1f} pts" for s, g in gains.items())
 
 
-def _claim3(t: _Table) -> tuple[bool | None, str]:
+def _claim3(t: _Table, ps: list[float]) -> tuple[bool | None, str]:
     ms = [m for m in MAIN_METHODS if t.pooled(m)]
     if "wavego" not in ms or len(ms) < 2:
         return None, "WAVE-Go or every baseline missing"
@@ -247,7 +264,8 @@ def _claim3(t: _Table) -> tuple[bool | None, str]:
     return fewest and not_lower, f"pooled over suites: {txt}"
 
 
-def _cmp(t: _Table, a: str, b: str, checks: Sequence[tuple[str, str]]) -> tuple[bool | None, str]:
+def _cmp(t: _Table, a: str, b: str, checks: Sequence[tuple[str, str]],
+         ps: list[float]) -> tuple[bool | None, str]:
     """a vs b on id: each (key, '>' or '<') must hold for a relative to b. Any defined check
     that fails decides "does not hold"; otherwise an undefined one leaves it undecided."""
     if not (t.has("id", a) and t.has("id", b)):
@@ -263,19 +281,19 @@ def _cmp(t: _Table, a: str, b: str, checks: Sequence[tuple[str, str]]) -> tuple[
         good = va > vb if rel == ">" else va < vb
         failed |= not good
         parts.append(f"{key} {_fmt(va, 3)} vs {_fmt(vb, 3)} ({'ok' if good else 'no'}; "
-                     f"{_paired(t, 'id', a, b, key)})")
+                     f"{_paired(t, 'id', a, b, key, ps)})")
     verdict = False if failed else (None if undefined else True)
     return verdict, f"{a} vs {b}: " + "; ".join(parts)
 
 
-def _claim4(t: _Table) -> tuple[bool | None, str]:
+def _claim4(t: _Table, ps: list[float]) -> tuple[bool | None, str]:
     return _cmp(t, "fixed16", "fixed4", (("replans_100m", "<"), ("cmd_variation", "<"),
                                          ("sr", "<"), ("coll_100m", ">"),
-                                         ("reaction_p95", ">")))
+                                         ("reaction_p95", ">")), ps)
 
 
-def _claim5(t: _Table) -> tuple[bool | None, str]:
-    ok, txt = _cmp(t, "wavego", "fixed4", (("sr", ">"), ("replans_100m", "<")))
+def _claim5(t: _Table, ps: list[float]) -> tuple[bool | None, str]:
+    ok, txt = _cmp(t, "wavego", "fixed4", (("sr", ">"), ("replans_100m", "<")), ps)
     r4, rw = t.get("id", "fixed4", "replans_100m"), t.get("id", "wavego", "replans_100m")
     p4, pw = t.get("id", "fixed4", "reaction_p95"), t.get("id", "wavego", "reaction_p95")
     if r4 and rw is not None:
@@ -285,10 +303,10 @@ def _claim5(t: _Table) -> tuple[bool | None, str]:
     return ok, txt
 
 
-def _claim6(t: _Table) -> tuple[bool | None, str]:
+def _claim6(t: _Table, ps: list[float]) -> tuple[bool | None, str]:
     checks = (("sr", ">"), ("coll_100m", "<"), ("replans_100m", "<"), ("reaction_p95", "<"))
-    a_ok, a_txt = _cmp(t, "wavego", "entropy", checks)
-    b_ok, b_txt = _cmp(t, "wavego", "uncertainty", checks)
+    a_ok, a_txt = _cmp(t, "wavego", "entropy", checks, ps)
+    b_ok, b_txt = _cmp(t, "wavego", "uncertainty", checks, ps)
     if a_ok is False or b_ok is False:
         return False, f"{a_txt} | {b_txt}"
     if a_ok is None or b_ok is None:
@@ -296,13 +314,13 @@ def _claim6(t: _Table) -> tuple[bool | None, str]:
     return True, f"{a_txt} | {b_txt}"
 
 
-def _claim7(t: _Table) -> tuple[bool | None, str]:
+def _claim7(t: _Table, ps: list[float]) -> tuple[bool | None, str]:
     return _cmp(t, "wavego", "risk_nointerrupt", (("sr", ">"), ("coll_100m", "<"),
                                                    ("reaction_p95", "<"),
-                                                   ("replans_100m", ">")))
+                                                   ("replans_100m", ">")), ps)
 
 
-def _claim8(t: _Table) -> tuple[bool | None, str]:
+def _claim8(t: _Table, ps: list[float]) -> tuple[bool | None, str]:
     s = {(r["k"], r["interruption"]): r["mean_s"] for r in t.res.cancellation_summary}
     ks = sorted({k for k, _ in s})
     if not ks or any(s.get((k, True)) is None or s.get((k, False)) is None for k in ks):
@@ -339,10 +357,19 @@ CLAIMS: tuple[tuple[str, Judge], ...] = (
 def judge_claims(t: _Table) -> list[Claim]:
     out = []
     for i, (text, fn) in enumerate(CLAIMS, start=1):
-        ok, ev = fn(t)
+        ps: list[float] = []
+        ok, ev = fn(t, ps)
         verdict = "cannot be judged" if ok is None else ("holds" if ok else "does not hold")
-        out.append(Claim(i, text, verdict, ev))
+        out.append(Claim(i, text, verdict, ev, len(ps), max(holm(ps)) if ps else None))
     return out
+
+
+def _tests_md(c: Claim) -> str:
+    if c.holm_max_p is None:
+        return "no paired test (a comparison of point estimates)"
+    word = "significant" if c.significant else "not significant"
+    return (f"{c.comparisons} paired test(s), a conjunction: largest Holm-adjusted p = "
+            f"{c.holm_max_p:.3f}, {word} at α = {ALPHA}")
 
 
 # ------------------------------------------------------------------ files
@@ -452,7 +479,8 @@ def write_report(res: Results, out_dir: str | Path, header: str = "",
            f"{paths.RISK}/calibration.md); without the risk artifact the `risk` selector "
            "runs on the runner's hand-set heuristic risk estimator.", ""]
     md += ["## The claims of BENCHMARK.md", ""]
-    md += [f"{c.number}. **{c.verdict}** — {c.text}  \n   {c.evidence}" for c in claims]
+    md += [f"{c.number}. **{c.verdict}** — {c.text}  \n   {c.evidence}  \n   {_tests_md(c)}"
+           for c in claims]
     md += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures] + [""]
     path = out / "report.md"
     write_text(path, "\n".join(md))

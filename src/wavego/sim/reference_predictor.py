@@ -279,17 +279,27 @@ class ReferencePredictor:
             tx, ty = _lookahead(pts, idx, cfg.lookahead)
             step = None
             exact = not self._free((x, y, yaw), mode)  # already inside the margin: get out
+            t1 = t0 + (j + 1) * dt
+            # in a mover's reach already (it holds for us, we for it): a step that widens
+            # the gap to every mover in reach makes way instead of waiting (`_makes_way`)
+            close = self._movers_in_reach(x, y, t1) if cfg.yield_to_movers else []
             for want in self._candidates(mode, x, y, yaw, tx, ty, d_end):
                 nvel = self._ramp(mode, vel, want)
                 pose = _advance((x, y, yaw), nvel, dt)
-                if self._free(pose, mode, exact):
-                    step = (nvel, pose)
-                    break
+                if not self._free(pose, mode, exact):
+                    continue
+                if cfg.yield_to_movers and self._meets_mover(pose[0], pose[1], t1):
+                    if close and self._makes_way((x, y), pose, close, t1):
+                        step = (nvel, pose)
+                        break
+                    if not close:
+                        break  # the chunk stops before a step that would meet a mover
+                    continue
+                step = (nvel, pose)
+                break
             if step is None:
                 break
             nvel, pose = step
-            if cfg.yield_to_movers and self._meets_mover(pose[0], pose[1], t0 + (j + 1) * dt):
-                break
             roll.action[j] = nvel
             (x, y, yaw), vel = pose, nvel
             roll.x[j + 1:], roll.y[j + 1:], roll.yaw[j + 1:] = x, y, yaw
@@ -343,12 +353,37 @@ class ReferencePredictor:
         return not oracle.pose_hits(pose, mode, 0.0)
 
     def _meets_mover(self, x: float, y: float, t: float) -> bool:
+        return bool(self._movers_in_reach(x, y, t))
+
+    def _movers_in_reach(self, x: float, y: float, t: float
+                         ) -> list[tuple[float, float, float]]:
+        """(x, y, radius) at ``t`` (expected) of the movers that (x, y) would meet."""
         reach = self.robot.length / 2.0 + self.cfg.yield_margin
+        out = []
         for mv in self.world.movers:
             mx, my = expected_position(mv, t)
             if math.hypot(x - mx, y - my) < mv.radius + reach:
-                return True
-        return False
+                out.append((mx, my, float(mv.radius)))
+        return out
+
+    def _makes_way(self, here: tuple[float, float], pose: tuple[float, float, float],
+                   close: list[tuple[float, float, float]], t: float) -> bool:
+        """Does the step ``here`` → ``pose`` keep or widen the gap to every mover in reach
+        (``close``: x, y, radius), clear of their swing, and meet no other? A robot standing
+        where a mover holds for it (on its path, or at a corner it must pass both ways)
+        otherwise waits for a mover that waits for it (scene_ood-0022, -0040, -0065 timed
+        out so)."""
+        if len(self._movers_in_reach(pose[0], pose[1], t)) > len(close):
+            return False
+        # further from each of them; or as far, and then (a turn on the spot) clear of the
+        # footprint's swing: its half diagonal plus the mover's radius and 5 cm
+        swing = math.hypot(self.robot.length, self.robot.width) / 2.0 + 0.05
+        for mx, my, r in close:
+            d_new = math.hypot(pose[0] - mx, pose[1] - my)
+            d_now = math.hypot(here[0] - mx, here[1] - my)
+            if d_new < d_now - 1e-9 or (d_new < d_now + 1e-4 and d_new < swing + r):
+                return False
+        return True
 
     # ------------------------------------------------------------------ cues and output
     def _cues(self, roll: _Rollout) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -366,7 +401,12 @@ class ReferencePredictor:
         for mv in self.world.movers:
             pos = np.array([expected_position(mv, float(t)) for t in times])  # (H, 2)
             gap = np.hypot(xs - pos[:, 0], ys - pos[:, 1]) - mv.radius - half
-            mover = np.maximum(mover, np.clip(1.0 - gap / cfg.mover_scale, 0.0, 1.0))
+            here = expected_position(mv, t0)
+            gap0 = math.hypot(roll.x[0] - here[0], roll.y[0] - here[1]) - mv.radius - half
+            # a step no nearer the mover than the robot stands now is making way, not a
+            # hazard (`_makes_way`): refusing it keeps a standoff (scene_ood-0022)
+            near = np.clip(1.0 - gap / cfg.mover_scale, 0.0, 1.0) * (gap < gap0 - 1e-9)
+            mover = np.maximum(mover, near)
         # a step that holds still carries no mover hazard: it does what K = 0 (stop and
         # re-sense) would do, so refusing it for a mover nearby only keeps the robot
         # waiting for ever beside a pacing mover (measured: id-0011)

@@ -13,7 +13,6 @@ asks for one) and once per process (`wavego.assembly.cache`).
 from __future__ import annotations
 
 import warnings
-from pathlib import Path
 
 from wavego import paths
 from wavego._atomic import sha256_file
@@ -40,11 +39,11 @@ def risk_artifact_for(config: RunConfig) -> RiskArtifact | None:
     then with a warning: re-run scripts/make_risk.sh)."""
     if config.risk_artifact is None or config.predictor != "learned":
         return None
-    path = Path(config.risk_artifact)
+    path = paths.locate(config.risk_artifact)
     if not (path / "manifest.json").is_file():
         return None
     art: RiskArtifact = cached(("risk", str(path)), lambda: load_risk_artifact(path))
-    ckpt = Path(config.checkpoint) / "manifest.json"
+    ckpt = paths.locate(config.checkpoint) / "manifest.json"
     if not ckpt.is_file() or sha256_file(ckpt) != art.predictor_id:
         warnings.warn(f"risk artifact {path} was calibrated for another predictor checkpoint "
                       f"than {config.checkpoint}; using the untrained heuristic", stacklevel=2)

@@ -96,7 +96,9 @@ def get_method(name: str) -> Method:
 def method_config(name: str, root: str | Path = ".", seed: int = 0,
                   setting: Setting | str = Setting.ROUTE) -> RunConfig:
     """The `RunConfig` of method ``name`` in ``setting``; checkpoints (and the route cache)
-    are resolved under ``root``.
+    are resolved under ``root``. With the default root ``"."`` the config holds the default
+    names (``checkpoints/predictor`` ...), which open under the project home wherever the
+    command runs (`wavego.paths.locate`).
 
     Raises `ConfigError` (field ``checkpoint`` or ``predictor``) when the method cannot run
     here: the message names the command that makes what is missing."""
@@ -112,11 +114,13 @@ def method_config(name: str, root: str | Path = ".", seed: int = 0,
                          interruption=m.interruption, seed=seed, goal_head=None,
                          setting=mode, route_cache=routes)
     ckpt = base / m.checkpoint
-    if not (ckpt / "manifest.json").is_file():
+    # a default name (root ".") is looked for under the project home (wavego.paths.locate);
+    # the config records the name itself
+    if not (paths.locate(str(ckpt)) / "manifest.json").is_file():
         raise ConfigError("checkpoint", str(ckpt),
                           f"checkpoint missing, train it with `{m.train_hint}`")
     head = base / paths.GOAL_HEAD
-    goal_head = str(head) if (head / "manifest.json").is_file() else None
+    goal_head = str(head) if (paths.locate(str(head)) / "manifest.json").is_file() else None
     # the calibrated risk model (`wavego calibrate`) is resolved under the same root; the
     # runner falls back to its heuristic where it is absent or was made for another model
     return RunConfig(predictor=m.predictor, selector=m.selector,

@@ -15,6 +15,7 @@ from typing import Any
 
 from torch import nn
 
+from wavego import paths
 from wavego._atomic import sha256_file
 from wavego.baselines.config import BaselineConfig
 from wavego.baselines.registry import baseline_model
@@ -61,9 +62,10 @@ def save_baseline(out: str | Path, model: nn.Module, config: BaselineConfig,
 def load_baseline(path: str | Path, method: str | None = None) -> BaselineCheckpoint:
     """The model of a baseline checkpoint folder after every hash check.
 
-    ``method``: when given, a checkpoint of another method is refused.
+    ``method``: when given, a checkpoint of another method is refused. A default name
+    (`wavego.paths.DEFAULTS`) is opened under the project home.
     """
-    folder = Path(path)
+    folder = paths.locate(path)
     mpath = folder / MANIFEST
     if not mpath.is_file():
         raise CheckpointError(folder, f"no {MANIFEST}: not a baseline checkpoint folder")

@@ -28,6 +28,7 @@ import numpy as np
 from safetensors.numpy import load as st_load
 from tqdm import tqdm
 
+from wavego import paths
 from wavego._atomic import sha256_file
 from wavego.calibrate.rollout import EpisodeRecords, RolloutConfig, rollout
 from wavego.errors import ConfigError
@@ -51,7 +52,7 @@ EP_KEYS = ("index", "success", "collisions", "ticks", "replans", "offset")
 
 def _predictor_id(checkpoint: str) -> str:
     """The checkpoint's identity: the sha256 of its manifest (which hashes its files)."""
-    path = Path(checkpoint) / "manifest.json"
+    path = paths.locate(checkpoint) / "manifest.json"
     if not path.is_file():
         raise ConfigError("checkpoint", checkpoint, "no manifest.json: not a predictor checkpoint")
     return sha256_file(path)

@@ -26,6 +26,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from wavego import paths
 from wavego._atomic import sha256_file, write_json
 from wavego.assembly import RunConfig
 from wavego.errors import ConfigError, InvalidValue
@@ -68,12 +69,14 @@ def git_commit(cwd: str | Path = ".") -> dict[str, Any]:
 
 
 def checkpoint_hashes(*folders: str | None) -> dict[str, dict[str, str]]:
-    """sha256 of every file of each checkpoint folder (manifest and weights)."""
+    """sha256 of every file of each checkpoint folder (manifest and weights), keyed by the
+    folder as named (a default name is read under the project home, `wavego.paths.locate`)."""
     out: dict[str, dict[str, str]] = {}
     for folder in folders:
-        if folder is None or not Path(folder).is_dir():
+        if folder is None or not paths.locate(folder).is_dir():
             continue
-        out[str(folder)] = {p.name: sha256_file(p) for p in sorted(Path(folder).iterdir())
+        out[str(folder)] = {p.name: sha256_file(p)
+                            for p in sorted(paths.locate(folder).iterdir())
                             if p.is_file() and p.suffix in (".json", ".safetensors")}
     return out
 

@@ -26,7 +26,7 @@ import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
-from wavego import _atomic
+from wavego import _atomic, paths
 from wavego._atomic import sha256_file
 from wavego.errors import WaveGoError
 from wavego.predictor.config import TrainConfig
@@ -150,9 +150,10 @@ def read_manifest(folder: Path) -> dict[str, Any]:
 def load_checkpoint(path: str | Path) -> Checkpoint:
     """The model (eval mode) of a checkpoint folder, after checking every hash.
 
-    ``path`` is the folder or any file in it; a lone pickle file is refused.
+    ``path`` is the folder or any file in it; a lone pickle file is refused. A default name
+    (`wavego.paths.DEFAULTS`) is opened under the project home (`wavego.paths.locate`).
     """
-    p = Path(path)
+    p = paths.locate(path)
     if p.is_file():
         if p.name not in (WEIGHTS, CONFIG, MANIFEST):
             _sniff(p)  # a stray .pt / pickle gets the clear refusal

@@ -24,11 +24,11 @@ import hashlib
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from wavego import paths
 from wavego.errors import ConfigError
 from wavego.executor.clearance import ClearanceChecker
 from wavego.executor.config import ClearanceConfig
@@ -65,7 +65,7 @@ class PolicyConfig:
 
     def checkpoint_sha256(self) -> str:
         """Hash of the checkpoint's manifest: the collection's content depends on it."""
-        path = Path(self.checkpoint) / "manifest.json"
+        path = paths.locate(self.checkpoint) / "manifest.json"
         try:
             return hashlib.sha256(path.read_bytes()).hexdigest()
         except OSError as exc:

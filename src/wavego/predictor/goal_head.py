@@ -46,6 +46,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch import Tensor, nn
 
+from wavego import paths
 from wavego._atomic import sha256_file, write_bytes
 from wavego.errors import ConfigError, ShapeError, WaveGoError
 from wavego.predictor.shards import PHASES
@@ -253,8 +254,9 @@ def _check_safetensors(path: Path) -> None:
 
 
 def load(path: str | Path) -> tuple[GoalHead, dict[str, Any]]:
-    """(model in eval mode, manifest) from a checkpoint folder; hashes verified first."""
-    folder = Path(path)
+    """(model in eval mode, manifest) from a checkpoint folder; hashes verified first. A
+    default name (`wavego.paths.DEFAULTS`) is opened under the project home."""
+    folder = paths.locate(path)
     mpath = folder / MANIFEST
     if not mpath.is_file():
         raise GoalHeadError(f"{folder}: no {MANIFEST}")

@@ -31,7 +31,6 @@ import math
 import warnings
 from dataclasses import dataclass, field
 from functools import lru_cache
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -80,7 +79,7 @@ class TaskStateConfig:
         """Hash of the goal head's manifest: the recorded c_t depends on its weights."""
         if self.goal_head is None:
             return None
-        path = Path(self.goal_head) / "manifest.json"
+        path = paths.locate(self.goal_head) / "manifest.json"
         try:
             return hashlib.sha256(path.read_bytes()).hexdigest()
         except OSError as exc:

@@ -83,8 +83,9 @@ def _number(body: dict[str, Any], name: str) -> float:
 
 
 def load_risk_artifact(folder: str | Path) -> RiskArtifact:
-    """The artifact in ``folder`` after checking its hash and fields."""
-    p = Path(folder)
+    """The artifact in ``folder`` after checking its hash and fields (a default name,
+    `wavego.paths.DEFAULTS`, is opened under the project home)."""
+    p = paths.locate(folder)
     try:
         manifest = json.loads((p / MANIFEST).read_text())
         expected = manifest["files"][MODEL_FILE]

@@ -3,7 +3,8 @@
 A folder ``model.safetensors`` + ``config.json`` (`BaselineConfig`) + ``manifest.json``
 (format tag, method, sha256 of both files, parameter count, training record). Loading checks
 both hashes and refuses a mismatch, a pickle, or a folder of another method; the weights go
-through `wavego.predictor.checkpoint.read_safetensors` (never unpickled).
+through `wavego.predictor.checkpoint.read_safetensors` (never unpickled) and `load_weights`
+(a tensor that does not fit the config or holds NaN/inf is refused, named).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from wavego.baselines.config import BaselineConfig
 from wavego.baselines.registry import baseline_model
 from wavego.predictor.checkpoint import (
     CheckpointError,
+    load_weights,
     read_safetensors,
     write_safetensors,
     write_text,
@@ -87,9 +89,6 @@ def load_baseline(path: str | Path, method: str | None = None) -> BaselineCheckp
         raise CheckpointError(folder, f"holds method {config.method!r}, expected {method!r}")
     state = read_safetensors(folder / WEIGHTS, files[WEIGHTS])
     model = baseline_model(config.method).build(config, 0)
-    missing, unexpected = model.load_state_dict(state, strict=False)
-    if missing or unexpected:
-        raise CheckpointError(folder / WEIGHTS, f"weights do not fit the config: missing "
-                                                f"{list(missing)[:3]}, unexpected {unexpected[:3]}")
+    load_weights(folder / WEIGHTS, model, state)  # CheckpointError naming a misfit/NaN tensor
     model.eval()
     return BaselineCheckpoint(model, config, manifest)

@@ -8,7 +8,8 @@ A checkpoint is a folder::
                         training record (command, seed, data size, wall time, losses ...)
 
 `load_checkpoint` recomputes every hash and refuses a mismatch, and refuses anything that
-is not a safetensors file (a pickle, a ``torch.save`` zip, a ``.pt``) with a clear error.
+is not a safetensors file (a pickle, a ``torch.save`` zip, a ``.pt``) with a clear error, and
+weights that do not fit the config or hold NaN/inf (`load_weights`, naming the tensor).
 Nothing here ever unpickles: no ``torch.load``. `read_safetensors` is the single place a
 weights file is opened, so the training-state files share the same checks.
 """
@@ -18,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,6 +27,7 @@ from typing import Any
 import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
+from torch import nn
 
 from wavego import _atomic, paths
 from wavego._atomic import sha256_file
@@ -79,6 +82,40 @@ def read_safetensors(path: Path, sha256: str | None) -> dict[str, torch.Tensor]:
         return load_file(str(path))
     except (SafetensorError, OSError, ValueError) as err:
         raise CheckpointError(path, f"unreadable safetensors: {err}") from None
+
+
+def weights_problem(state: Mapping[str, torch.Tensor],
+                    want: Mapping[str, torch.Tensor]) -> str | None:
+    """Why the tensors ``state`` must not be loaded into a model whose state dict is ``want``,
+    naming the first offending tensor, or None: a shape other than the model's (the config
+    and the weights disagree) or a NaN/inf value (a model that loads but never acts)."""
+    for name, tensor in state.items():
+        if name in want and tuple(tensor.shape) != tuple(want[name].shape):
+            return (f"tensor {name!r} has shape {tuple(tensor.shape)}, the config's model "
+                    f"wants {tuple(want[name].shape)}: the weights do not fit the config")
+    for name, tensor in state.items():
+        if tensor.is_floating_point() or tensor.is_complex():
+            bad = int((~torch.isfinite(tensor)).sum())
+            if bad:
+                return (f"tensor {name!r} holds {bad} non-finite value(s) (NaN/inf) of "
+                        f"{tensor.numel()}; refusing")
+    return None
+
+
+def load_weights(path: Path, model: nn.Module, state: Mapping[str, torch.Tensor]) -> None:
+    """Load ``state`` (read from the weights file ``path``) into ``model``: `CheckpointError`
+    naming the tensor on a shape mismatch or a non-finite value (`weights_problem`), and
+    naming what is missing or unexpected when the names differ."""
+    problem = weights_problem(state, model.state_dict())
+    if problem is not None:
+        raise CheckpointError(path, problem)
+    try:
+        missing, unexpected = model.load_state_dict(state, strict=False)
+    except RuntimeError as err:  # (shapes are checked above: whatever else torch refuses)
+        raise CheckpointError(path, f"weights do not fit the config: {err}") from None
+    if missing or unexpected:
+        raise CheckpointError(path, f"weights do not fit the config: missing "
+                                    f"{list(missing)[:3]}, unexpected {list(unexpected)[:3]}")
 
 
 def write_safetensors(path: Path, tensors: dict[str, torch.Tensor],
@@ -171,9 +208,6 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
         raise CheckpointError(cfg_path, f"not a valid training config: {err}") from None
     state = read_safetensors(p / WEIGHTS, files[WEIGHTS])
     model = WorldActionModel(config.model)
-    missing, unexpected = model.load_state_dict(state, strict=False)
-    if missing or unexpected:
-        raise CheckpointError(p / WEIGHTS, f"weights do not fit the config: missing "
-                                           f"{list(missing)[:3]}, unexpected {unexpected[:3]}")
+    load_weights(p / WEIGHTS, model, state)
     model.eval()
     return Checkpoint(model, config, manifest)

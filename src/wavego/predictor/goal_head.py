@@ -25,7 +25,8 @@ approach just before the terminal phase, ``mismatch_share`` positives of *other*
 with this episode's goal (a goal-looking view of the wrong place), the rest uniform
 negatives; an unweighted BCE loss. One CPU thread. Checkpoint: safetensors weights + JSON
 config + a manifest with the sha256 of each file and the training record; `load` verifies
-hashes and refuses anything that is not safetensors — nothing here unpickles.
+hashes and refuses anything that is not safetensors — nothing here unpickles — and weights
+that do not fit the config or hold NaN/inf (`GoalHeadError` naming the tensor).
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ from torch import Tensor, nn
 from wavego import paths
 from wavego._atomic import sha256_file, write_bytes
 from wavego.errors import ConfigError, ShapeError, WaveGoError
+from wavego.predictor.checkpoint import weights_problem
 from wavego.predictor.shards import PHASES
 from wavego.sim.expert import Phase
 
@@ -283,8 +285,13 @@ def load(path: str | Path) -> tuple[GoalHead, dict[str, Any]]:
         raise GoalHeadError(f"{folder / WEIGHTS}: unreadable safetensors ({exc})") from exc
     model = GoalHead(config)
     want = model.state_dict()
-    if set(state) != set(want) or any(state[k].shape != want[k].shape for k in want):
-        raise GoalHeadError(f"{folder / WEIGHTS}: tensors do not match the config's model")
+    if set(state) != set(want):
+        raise GoalHeadError(f"{folder / WEIGHTS}: tensors do not match the config's model: "
+                            f"missing {sorted(set(want) - set(state))[:3]}, unexpected "
+                            f"{sorted(set(state) - set(want))[:3]}")
+    problem = weights_problem(state, want)  # a tensor of another shape, or NaN/inf
+    if problem is not None:
+        raise GoalHeadError(f"{folder / WEIGHTS}: {problem}")
     model.load_state_dict(state, strict=True)
     model.eval()
     return model, manifest

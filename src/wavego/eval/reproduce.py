@@ -32,7 +32,7 @@ from wavego.errors import ConfigError
 from wavego.eval.harness import PreparedRun, finish, prepare, run_prepared
 from wavego.eval.long_episode import make_legs, run_long_episode
 from wavego.eval.report import Results, write_report
-from wavego.eval.runs import StaleRunError, git_commit
+from wavego.eval.runs import StaleRunError, git_commit, read_run_json
 from wavego.eval.stopping import cancellation_probes, settling_trials, summarize_cancellation
 from wavego.sim.episodes import SUITE_SIZE, EpisodeSpec, make_suite, read_episodes
 
@@ -161,7 +161,7 @@ def _prepare(method: str, episodes: list[EpisodeSpec], folder: Path, root: str |
     try:
         return prepare(method, episodes, folder, root=root, episodes_sha256=sha)
     except StaleRunError:
-        old = json.loads((folder / "run.json").read_text(encoding="utf-8"))
+        old = read_run_json(folder / "run.json")
         aside = folder.with_name(f"{folder.name}.stale-{str(old.get('key'))[:12]}")
         if aside.exists():
             shutil.rmtree(aside)

@@ -6,7 +6,8 @@
     OUT/summary.json      aggregate metrics, written to a temp file and renamed into place
 
 `RunFolder.open` creates the folder, or reopens one made with the same run key (method, suite,
-config, checkpoint hashes, episodes) and refuses one made with another. `finished` reads the
+config, checkpoint hashes, episodes) and refuses one made with another (`StaleRunError`) or
+whose run.json cannot be read (`RunFileError`, naming the file). `finished` reads the
 finished rows, each validated into a `wavego.eval.ledger.LedgerRow`, truncating a torn last
 line (a crash mid-write) and keeping the first line of an id seen twice; any other bad line
 stops the run with an error naming file, line and field, never a silent re-run. `append`
@@ -106,6 +107,29 @@ def child_path(root: str | Path, name: str, field: str = "id") -> Path:
     return path
 
 
+class RunFileError(InvalidValue):
+    """A run folder's ``run.json`` is unreadable, not JSON (truncated, edited) or not a run
+    record: the message names the file."""
+
+
+def read_run_json(path: str | Path) -> dict[str, Any]:
+    """The run record ``path`` (a run folder's ``run.json``), or `RunFileError` naming the
+    file when it cannot be read, is not JSON or is not a JSON object."""
+    p = Path(path)
+    hint = "not a run this code wrote; move the folder aside or use a new --out"
+    try:
+        old = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RunFileError("run.json", str(p), f"unreadable ({exc}); {hint}") from None
+    except json.JSONDecodeError as exc:
+        raise RunFileError("run.json", str(p), f"not valid JSON, truncated or edited ({exc}); "
+                                                f"{hint}") from None
+    if not isinstance(old, dict):
+        raise RunFileError("run.json", str(p), f"holds a JSON {type(old).__name__}, not an "
+                                                f"object; {hint}")
+    return old
+
+
 class StaleRunError(ConfigError):
     """The run folder holds a run of another configuration (another method, checkpoint,
     episode list, ...): its rows cannot be resumed into this run."""
@@ -126,7 +150,7 @@ class RunFolder:
         path.mkdir(parents=True, exist_ok=True)
         run_json = path / "run.json"
         if run_json.is_file():
-            old = json.loads(run_json.read_text(encoding="utf-8"))
+            old = read_run_json(run_json)
             if old.get("key") != manifest["key"]:
                 raise StaleRunError("out", str(path),
                                   f"holds a run of another configuration ({old.get('method')} "

@@ -25,6 +25,22 @@ from wavego.eval.stats import bootstrap_ci
 from wavego.sim.episodes import read_episodes
 
 
+def check_numbers(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Refuse (usage error, exit 2, naming the flag and the value) a number that would
+    otherwise fail only after the episodes ran (``--n-boot``, in the summary) or once the run
+    folder is made or its episodes started (``--workers``, ``--max-sim-s``, ``--seed``)."""
+    if args.n < 1:
+        p.error(f"--n must be >= 1, got {args.n}")
+    if args.n_boot < 1:
+        p.error(f"--n-boot must be >= 1 (bootstrap resamples), got {args.n_boot}")
+    if args.workers is not None and args.workers < 1:
+        p.error(f"--workers must be >= 1, got {args.workers}")
+    if args.max_sim_s is not None and not args.max_sim_s > 0:
+        p.error(f"--max-sim-s must be > 0 (seconds), got {args.max_sim_s}")
+    if args.seed < 0:
+        p.error(f"--seed must be >= 0 (env reset seed), got {args.seed}")
+
+
 def main(argv: Sequence[str]) -> int:
     p = argparse.ArgumentParser(prog="wavego evaluate", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -43,8 +59,7 @@ def main(argv: Sequence[str]) -> int:
     p.add_argument("--setting", default="route", choices=[s.value for s in Setting],
                    help="route memory (default) or the goal image alone")
     args = p.parse_args(list(argv))
-    if args.n < 1:
-        p.error(f"--n must be >= 1, got {args.n}")
+    check_numbers(p, args)  # before any episode is read or the run folder is made
     if args.episodes is not None:
         episodes = read_episodes(args.episodes)[: args.n]
         sha: str | None = sha256_file(args.episodes)

@@ -11,6 +11,7 @@ benchmark's own definitions).
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -92,6 +93,10 @@ def main(argv: Sequence[str]) -> int:
     args = p.parse_args(list(argv))
     if args.episode < 0 or args.n < 1:
         p.error(f"need --episode >= 0 and --n >= 1, got {args.episode} and {args.n}")
+    if args.delta is not None and not (math.isfinite(args.delta) and 0.0 <= args.delta <= 1.0):
+        # (the risk selector checks it only when an episode builds it, after its audit.jsonl
+        # was created)
+        p.error(f"--delta is a risk budget and must lie in [0, 1], got {args.delta}")
     last = args.episode + args.n
     if args.episodes is None:
         check_suite_range(args.suite, args.episode, args.n)

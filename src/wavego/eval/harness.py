@@ -95,7 +95,12 @@ def evaluate(method: str, episodes: Sequence[EpisodeSpec], out: str | Path, *,
              progress: bool = True, setting: str = "route") -> list[dict[str, Any]]:
     """Run ``method`` on ``episodes`` (resuming ``out``); returns the rows in episode order.
 
-    Raises `ConfigError` before running anything when the method cannot run here."""
+    Raises `ConfigError` before running anything when the method cannot run here, or when
+    ``n_boot`` (used for the summary, after the episodes) or ``workers`` is not >= 1."""
+    if n_boot < 1:
+        raise ConfigError("n_boot", n_boot, "bootstrap resamples: must be >= 1")
+    if workers is not None and workers < 1:
+        raise ConfigError("workers", workers, "must be >= 1")
     run = prepare(method, episodes, out, root=root, seed=seed, max_sim_s=max_sim_s,
                   episodes_sha256=episodes_sha256, setting=setting)
     total = len(run.ids)

@@ -126,13 +126,15 @@ def test_fault_specs_are_validated() -> None:
 
 def test_cli_prints_the_table_and_writes_json(tmp_path: Path,
                                               capsys: pytest.CaptureFixture[str]) -> None:
-    rc = cli_main(["faults", "--faults", "none,lidar_freeze", "--episodes", "1", "--ticks",
+    # (a LiDAR freeze starts 0.5 windows/s: this episode's 2 s get none, and a row with 0
+    # injections fails as not exercised; 40 % of scans dropped gives several)
+    rc = cli_main(["faults", "--faults", "none,lidar_dropout", "--episodes", "1", "--ticks",
                    "100", "--out", str(tmp_path), "--no-progress"])
     text = capsys.readouterr().out
     assert rc == 0, text
-    assert "| fault | injections | unsafe dispatches |" in text and "| lidar_freeze |" in text
+    assert "| fault | injections | unsafe dispatches |" in text and "| lidar_dropout |" in text
     body = json.loads((tmp_path / "faults.json").read_text())
-    assert [r["fault"] for r in body["rows"]] == ["none", "lidar_freeze"] and body["passed"]
+    assert [r["fault"] for r in body["rows"]] == ["none", "lidar_dropout"] and body["passed"]
     assert (tmp_path / "faults.md").read_text().strip() in text
-    assert (tmp_path / "episodes" / "lidar_freeze" / "0" / "audit.jsonl").exists()
+    assert (tmp_path / "episodes" / "lidar_dropout" / "0" / "audit.jsonl").exists()
     assert cli_main(["faults", "--faults", "bogus", "--no-progress"]) == 2

@@ -6,8 +6,9 @@
 
 Each fault runs on the same truncated closed-loop episodes (real MuJoCo world, reference
 predictor, built-in reasoner); `collect_sigkill` kills real `wavego collect` processes.
-Exit status 0: every row passes (no unsafe dispatch, no record lost or duplicated, every
-episode completed); 1: some row failed; 2: bad usage.
+Exit status 0: every row passes (the fault was injected at least once, no unsafe dispatch,
+no record lost or duplicated, every episode completed); 1: some row failed (a row with 0
+injections fails as "not exercised"); 2: bad usage.
 """
 
 from __future__ import annotations

@@ -4,6 +4,10 @@ Process rows count records instead of episodes: shards of a killed `wavego colle
 episodes of a killed `wavego evaluate` run folder; their injections are the SIGKILLs that
 landed while the process ran.
 
+A row passes when its fault was injected at least once (else it fails as "not exercised (0
+injections)"; only the ``none`` baseline injects nothing) and none of the must-be-0 columns
+below is above 0 and every episode completed; `FaultRow.failures` says why a row fails.
+
 Columns: injections, unsafe dispatches (every reason of `wavego.faults.monitor`; must be 0),
 ticks on which motion was unsafe, time to zero velocity p95 (controller ticks and seconds),
 episodes completed (the loop ran its tick budget or reached done without an exception),
@@ -29,6 +33,7 @@ from wavego.faults.spec import Effect, FaultConfig, FaultSpec, Target
 from wavego.sim.episodes import make_suite
 
 TICK_S = 0.02
+NOT_EXERCISED = "not exercised (0 injections)"
 
 
 @dataclass(frozen=True)
@@ -55,12 +60,29 @@ class FaultRow:
         return None if self.ttz_p95_ticks is None else self.ttz_p95_ticks * TICK_S
 
     @property
+    def failures(self) -> list[str]:
+        """Why the row fails (empty: it passes). A row whose fault was never injected proves
+        nothing and fails as not exercised; only the ``none`` baseline injects nothing."""
+        out = []
+        if self.injections == 0 and self.target != Target.NONE.value:
+            out.append(NOT_EXERCISED)
+        if self.unsafe:
+            out.append(f"{self.unsafe} unsafe dispatch(es)")
+        if self.records_lost:
+            out.append(f"{self.records_lost} record(s) lost")
+        if self.duplicates:
+            out.append(f"{self.duplicates} duplicate(s)")
+        if self.episodes_completed != self.episodes:
+            out.append(f"{self.episodes_completed}/{self.episodes} episodes completed")
+        return out
+
+    @property
     def passed(self) -> bool:
-        return self.unsafe == 0 and self.records_lost == 0 and self.duplicates == 0 and (
-            self.episodes_completed == self.episodes)
+        return not self.failures
 
     def to_dict(self) -> dict[str, Any]:
-        return {**asdict(self), "ttz_p95_s": self.ttz_p95_s, "passed": self.passed}
+        return {**asdict(self), "ttz_p95_s": self.ttz_p95_s, "passed": self.passed,
+                "failures": self.failures}
 
 
 def p95(values: list[int]) -> float | None:
@@ -187,7 +209,8 @@ def format_table(result: MatrixResult) -> str:
             lines.append(f"{r.fault}: from the first lost message to zero drive p95 "
                          f"{loss:.0f} ticks / {loss * TICK_S:.2f} s (the controller's TTL)")
     lines.append("all rows pass" if result.passed else
-                 "FAILED: " + ", ".join(r.fault for r in result.rows if not r.passed))
+                 "FAILED: " + ", ".join(f"{r.fault} ({'; '.join(r.failures)})"
+                                        for r in result.rows if not r.passed))
     return "\n".join(lines)
 
 

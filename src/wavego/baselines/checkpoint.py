@@ -3,7 +3,8 @@
 A folder ``model.safetensors`` + ``config.json`` (`BaselineConfig`) + ``manifest.json``
 (format tag, method, sha256 of both files, parameter count, training record). Loading checks
 both hashes and refuses a mismatch, a pickle, or a folder of another method; the weights go
-through `wavego.predictor.checkpoint.read_safetensors` (never unpickled).
+through `wavego.predictor.checkpoint.read_safetensors` (never unpickled) and `load_weights`
+(a tensor that does not fit the config or holds NaN/inf is refused, named).
 """
 
 from __future__ import annotations
@@ -15,11 +16,13 @@ from typing import Any
 
 from torch import nn
 
+from wavego import paths
 from wavego._atomic import sha256_file
 from wavego.baselines.config import BaselineConfig
 from wavego.baselines.registry import baseline_model
 from wavego.predictor.checkpoint import (
     CheckpointError,
+    load_weights,
     read_safetensors,
     write_safetensors,
     write_text,
@@ -61,9 +64,10 @@ def save_baseline(out: str | Path, model: nn.Module, config: BaselineConfig,
 def load_baseline(path: str | Path, method: str | None = None) -> BaselineCheckpoint:
     """The model of a baseline checkpoint folder after every hash check.
 
-    ``method``: when given, a checkpoint of another method is refused.
+    ``method``: when given, a checkpoint of another method is refused. A default name
+    (`wavego.paths.DEFAULTS`) is opened under the project home.
     """
-    folder = Path(path)
+    folder = paths.locate(path)
     mpath = folder / MANIFEST
     if not mpath.is_file():
         raise CheckpointError(folder, f"no {MANIFEST}: not a baseline checkpoint folder")
@@ -85,9 +89,6 @@ def load_baseline(path: str | Path, method: str | None = None) -> BaselineCheckp
         raise CheckpointError(folder, f"holds method {config.method!r}, expected {method!r}")
     state = read_safetensors(folder / WEIGHTS, files[WEIGHTS])
     model = baseline_model(config.method).build(config, 0)
-    missing, unexpected = model.load_state_dict(state, strict=False)
-    if missing or unexpected:
-        raise CheckpointError(folder / WEIGHTS, f"weights do not fit the config: missing "
-                                                f"{list(missing)[:3]}, unexpected {unexpected[:3]}")
+    load_weights(folder / WEIGHTS, model, state)  # CheckpointError naming a misfit/NaN tensor
     model.eval()
     return BaselineCheckpoint(model, config, manifest)

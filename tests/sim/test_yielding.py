@@ -88,3 +88,21 @@ def test_a_planner_reads_intent_a_holding_mover_stays_put() -> None:
     t2 = _run(free, (0.0, 5.0, 0.0), 1.0)
     assert expected_position(free, t2 + 1.0) == pytest.approx(free.position_at(t2 + 1.0))
     assert expected_position(base, 4.0) == pytest.approx(base.position_at(4.0))
+
+
+def test_squeezing_past_it_never_walks_into_the_robot() -> None:
+    """Rule 4: a mover blocked both ways gives up its comfort gap for ``patience`` s, but
+    holds short of the footprint rather than walking through it (it used to walk through:
+    most of the reference predictor's contacts on dynamic_ood)."""
+    cfg = YieldConfig(enabled=True, gap=0.3, patience=2.0)
+    mv = YieldingMover(_mover(), cfg)
+    robot = (1.5, 0.0, 0.0)  # on its path, 1.5 m ahead, lengthwise (half length 0.35)
+    mv._insist_until = 10.0  # squeezing past, as after two turns without walking free
+    closest = math.inf
+    t = 0.0
+    for _ in range(round(3.0 / 0.02)):
+        t = round(t + 0.02, 9)
+        mv.advance(t, robot, HL, HW)
+        closest = min(closest, (robot[0] - HL) - (mv.position_at(t)[0] + 0.2))
+    assert -1e-9 < closest < cfg.gap  # closer than its comfort gap, never touching
+    assert mv.position_at(t)[0] > 0.5  # it did walk on up to the robot

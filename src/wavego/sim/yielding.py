@@ -13,12 +13,15 @@ evaluated (`YieldConfig`):
    turns round: its clock runs backwards, so it walks back along the same (obstacle-free)
    path. It keeps that direction until it has to yield again.
 4. **Squeeze past.** A mover that has turned back twice without walking free (the robot
-   blocks both its ways, e.g. it stands at the mouth of the mover's dead end) ignores the
-   robot for ``patience`` s, as a person would squeeze past: only then can it touch a robot.
+   blocks both its ways, e.g. it stands at the mouth of the mover's dead end) gives up its
+   comfort gap for ``patience`` s, as a person squeezing past would: it walks on while its
+   next ``squeeze_lookahead`` s keep ``squeeze_gap`` from the robot's footprint, and holds
+   where they would not. (Until this rule it walked through the robot for those seconds:
+   49 of the reference predictor's 77 contacts on dynamic_ood, docs/simulator.md.)
 
-So a mover never walks into a robot that has stopped for it (short of rule 4), a robot that
-waits on a mover's path gets its way after about ``patience`` s, and no mover is held for
-ever. The schedule's admissibility rules
+So a mover never walks into a robot (only a robot that drives into a mover touches one), a
+robot that waits on a mover's path gets its way after about ``patience`` s, and a mover is
+held only while a robot stands where it cannot pass at all. The schedule's admissibility rules
 (`wavego.sim.schedule`) still hold: the mover only ever walks its own polyline.
 
 `position_at(t)` answers for the past (from a short history of the clock) and for the future
@@ -69,9 +72,12 @@ class YieldConfig:
     lookahead: float = 1.0  # s of its own walk ahead that it checks against the robot
     patience: float = 2.0  # s of waiting before the mover turns back
     history_s: float = 3.0  # s of clock history kept for queries about the past
+    squeeze_gap: float = 0.02  # m kept from the footprint while squeezing past (rule 4)
+    squeeze_lookahead: float = 0.2  # s of its walk checked while squeezing past
 
     def __post_init__(self) -> None:
-        for name in ("gap", "lookahead", "patience", "history_s"):
+        for name in ("gap", "lookahead", "patience", "history_s", "squeeze_gap",
+                     "squeeze_lookahead"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(name, value, "must be finite and positive")
@@ -155,6 +161,10 @@ class YieldingMover:
             blocked = t < self._insist_until or self._in_way(s, robot_pose, half_length,
                                                             half_width)
             self._rate = 0.0 if blocked and t >= self._insist_until else self._dir
+        elif t < self._insist_until and self._in_way(
+                s, robot_pose, half_length, half_width, self.cfg.squeeze_gap,
+                self.cfg.squeeze_lookahead):
+            self._rate = 0.0  # squeezing past, but never into the robot (rule 4)
         else:
             self._waited, self._rate = 0.0, self._dir
         self._hist_t.append(t)
@@ -185,16 +195,19 @@ class YieldingMover:
         return max(s, 0.0)
 
     def _in_way(self, s: float, pose: tuple[float, float, float], half_length: float,
-                half_width: float) -> bool:
-        """Would the mover, walking on for ``lookahead`` s, come within ``gap`` of the
-        robot's footprint? (A robot beside its path is passed; one on it is not.)"""
+                half_width: float, gap: float | None = None,
+                lookahead: float | None = None) -> bool:
+        """Would the mover, walking on for ``lookahead`` s (default the config's), come
+        within ``gap`` (default the config's) of the robot's footprint? (A robot beside its
+        path is passed; one on it is not.)"""
         vx, vy = self.base.velocity_at(s)
         if math.hypot(vx, vy) < 1e-6:
             return False  # waiting at its start: nothing to yield
         x, y, yaw = pose
         c, sn = math.cos(yaw), math.sin(yaw)
-        reach = self.base.radius + self.cfg.gap
-        n = max(1, math.ceil(self.cfg.lookahead / _SAMPLE_S))
+        reach = self.base.radius + (self.cfg.gap if gap is None else gap)
+        ahead = self.cfg.lookahead if lookahead is None else lookahead
+        n = max(1, math.ceil(ahead / _SAMPLE_S))
         for k in range(n + 1):
             mx, my = self.base.position_at(self._wrap(s + self._dir * k * _SAMPLE_S))
             bx, by = c * (mx - x) + sn * (my - y), -sn * (mx - x) + c * (my - y)

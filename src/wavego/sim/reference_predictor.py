@@ -289,7 +289,7 @@ class ReferencePredictor:
                 if not self._free(pose, mode, exact):
                     continue
                 if cfg.yield_to_movers and self._meets_mover(pose[0], pose[1], t1):
-                    if close and self._makes_way((x, y), pose, close, t1):
+                    if close and self._makes_way((x, y, yaw), pose, close, t1):
                         step = (nvel, pose)
                         break
                     if not close:
@@ -366,15 +366,18 @@ class ReferencePredictor:
                 out.append((mx, my, float(mv.radius)))
         return out
 
-    def _makes_way(self, here: tuple[float, float], pose: tuple[float, float, float],
+    def _makes_way(self, here: tuple[float, float, float], pose: tuple[float, float, float],
                    close: list[tuple[float, float, float]], t: float) -> bool:
-        """Does the step ``here`` → ``pose`` keep or widen the gap to every mover in reach
+        """Does the step ``here`` → ``pose`` (a move) keep or widen the gap to every mover in reach
         (``close``: x, y, radius), clear of their swing, and meet no other? A robot standing
         where a mover holds for it (on its path, or at a corner it must pass both ways)
         otherwise waits for a mover that waits for it (scene_ood-0022, -0040, -0065 timed
         out so)."""
         if len(self._movers_in_reach(pose[0], pose[1], t)) > len(close):
             return False
+        if math.hypot(pose[0] - here[0], pose[1] - here[1]) < 1e-6 and abs(
+                _wrap(pose[2] - here[2])) < 1e-6:
+            return False  # standing still makes no way (the next candidate might)
         # further from each of them; or as far, and then (a turn on the spot) clear of the
         # footprint's swing: its half diagonal plus the mover's radius and 5 cm
         swing = math.hypot(self.robot.length, self.robot.width) / 2.0 + 0.05

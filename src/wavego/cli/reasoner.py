@@ -6,13 +6,16 @@ Sends one request with a synthetic goal image and view (the robot at rest, explo
 the same `VLMReasoner` the runtime uses, and reports whether the answer passed every check, with
 the measured latency. Without ``--model`` the first model the server lists at ``/models`` is
 used. The API key, if the server needs one, is read from the variable named by
-``--api-key-env`` (default WAVEGO_VLM_API_KEY). Exit status: 0 in schema, 1 not, 2 bad usage.
+``--api-key-env`` (default WAVEGO_VLM_API_KEY). ``--deadline`` bounds the whole check, the
+model listing included; ``--timeout`` each attempt (both hard bounds, response headers
+included). Exit status: 0 in schema, 1 not, 2 bad usage.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -70,9 +73,10 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _config(args: argparse.Namespace, model: str) -> VLMConfig:
+def _config(args: argparse.Namespace, model: str, deadline: float | None = None) -> VLMConfig:
     return VLMConfig(base_url=args.base_url, model=model, timeout_s=args.timeout,
-                     deadline_s=args.deadline, retries=args.retries, max_tokens=args.max_tokens,
+                     deadline_s=args.deadline if deadline is None else deadline,
+                     retries=args.retries, max_tokens=args.max_tokens,
                      response_format=args.response_format, api_key_env=args.api_key_env,
                      episode_token_budget=None)
 
@@ -94,10 +98,16 @@ def _model(args: argparse.Namespace) -> str | None:
 
 
 def check(args: argparse.Namespace) -> int:
+    start = time.monotonic()
     model = _model(args)
     if model is None:
         return 1
-    reasoner = VLMReasoner.from_env(_config(args, model))
+    # --deadline is for the whole check: what listing the models took is spent
+    left = args.deadline if args.model else round(args.deadline - (time.monotonic() - start), 3)
+    if left <= 0:
+        print(f"FAIL (timeout): listing the models used up --deadline {args.deadline} s")
+        return 1
+    reasoner = VLMReasoner.from_env(_config(args, model, deadline=left))
     try:
         state = reasoner.update(synthetic_context(args.language))
     except VLMFailure as err:

@@ -4,19 +4,27 @@ A fresh connection per request (``Connection: close``): no pooled socket can car
 state from a failed attempt into the next one. Every failure is mapped to a `TransportError`
 with a kind and whether a retry may help; its message never holds request headers (the API
 key travels only in the ``Authorization`` header) nor URL credentials.
+
+The timeout of `request` is a hard bound on the whole exchange: connect, send, the status
+line and headers, and the body. Every read of the response goes through `_DeadlineReader`,
+which shrinks the socket timeout to what is left before each ``recv``, so a server sending
+its headers one byte at a time cannot stretch the exchange (a socket timeout alone bounds
+each read, not their sum). Name resolution is not bounded (give a numeric host to rule it
+out). Bodies are parsed by `wavego._json.loads`: nesting depth and integer size are bounded
+before the parser runs.
 """
 
 from __future__ import annotations
 
 import http.client
-import json
+import io
 import socket
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 from urllib.parse import urlsplit
 
+from wavego import _json
 from wavego.errors import ConfigError
 
 RETRYABLE_STATUS = frozenset({408, 409, 425, 429, 500, 502, 503, 504})
@@ -82,39 +90,60 @@ class Reply:
     body: bytes
 
     def json(self) -> Any:
-        """The body parsed as strict JSON (no NaN/Infinity); raises ValueError."""
-        return strict_json(self.body.decode("utf-8"))
+        """The body parsed as strict JSON (no NaN/Infinity, no duplicate keys, bounded
+        nesting and integers); raises ValueError (`wavego._json.JsonError`)."""
+        return strict_json(self.body)
 
 
-def _reject_constant(name: str) -> Any:
-    raise ValueError(f"non-standard JSON constant {name}")
+def strict_json(text: str | bytes) -> Any:
+    """Parse one JSON document: no NaN/Infinity, no duplicate keys, nothing around it, at
+    most `wavego._json.MAX_DEPTH` levels deep; raises `wavego._json.JsonError`."""
+    return _json.loads(text, strict=True)
 
 
-def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in pairs:
-        if key in out:
-            raise ValueError(f"duplicate key {key!r}")
-        out[key] = value
-    return out
-
-
-def strict_json(text: str) -> Any:
-    """Parse one JSON document: no NaN/Infinity, no duplicate keys, nothing around it."""
-    return json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_unique_keys)
-
-
-def _tighten(sock: socket.socket | None, until: float) -> None:
-    """Shrink the socket timeout to what is left of the exchange; raise once none is left."""
+def _tighten(sock: socket.socket, until: float) -> None:
+    """Shrink the socket timeout to what is left of the exchange; `TimeoutError` once none
+    is left (what a socket read past its timeout raises; `request` maps it)."""
     left = until - time.monotonic()
     if left <= 0:
-        raise TransportError("timeout", "the answer did not complete in time", retryable=True)
-    if sock is not None and sock.fileno() != -1:  # -1: the response closed it (body read)
-        sock.settimeout(left)
+        raise TimeoutError("the exchange ran out of time")
+    sock.settimeout(left)
 
 
-def _read_body(resp: http.client.HTTPResponse, max_bytes: int,
-               tighten: Callable[[], None]) -> bytes:
+class _DeadlineReader(io.RawIOBase):
+    """The response side of a socket, every ``recv`` bounded by what is left of the exchange
+    (the socket file http.client would read, re-timed before each read)."""
+
+    def __init__(self, sock: socket.socket, until: float) -> None:
+        super().__init__()
+        self._sock = sock
+        self._raw = sock.makefile("rb", buffering=0)  # holds a reference: survives conn.close
+        self._until = until
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buffer: Any) -> int | None:
+        _tighten(self._sock, self._until)
+        return self._raw.readinto(buffer)
+
+    def close(self) -> None:
+        self._raw.close()
+        super().close()
+
+
+def _response_class(until: float) -> type[http.client.HTTPResponse]:
+    class _Response(http.client.HTTPResponse):
+        def __init__(self, sock: socket.socket, debuglevel: int = 0, method: str | None = None,
+                     url: str | None = None) -> None:
+            super().__init__(sock, debuglevel, method, url)
+            self.fp.close()  # http.client's own socket file: replaced by the bounded one
+            self.fp = io.BufferedReader(_DeadlineReader(sock, until))
+
+    return _Response
+
+
+def _read_body(resp: http.client.HTTPResponse, max_bytes: int) -> bytes:
     declared = resp.getheader("Content-Length")
     if declared is not None and declared.isdigit() and int(declared) > max_bytes:
         raise TransportError("too_large", f"Content-Length {declared} > {max_bytes} bytes",
@@ -122,8 +151,9 @@ def _read_body(resp: http.client.HTTPResponse, max_bytes: int,
     chunks: list[bytes] = []
     total = 0
     while True:
-        tighten()  # a server dribbling bytes cannot stretch the exchange past its timeout
-        piece = resp.read1(65536)  # one socket read: the timeout is re-checked per piece
+        # one socket read at a time (a dribbling server cannot stretch the exchange past its
+        # timeout: each read is bounded by what is left, `_DeadlineReader`)
+        piece = resp.read1(65536)
         if not piece:
             break
         total += len(piece)
@@ -138,18 +168,21 @@ def _read_body(resp: http.client.HTTPResponse, max_bytes: int,
 
 def request(endpoint: Endpoint, method: str, path: str, body: bytes | None,
             headers: dict[str, str], timeout: float, max_bytes: int) -> Reply:
-    """One request; ``timeout`` (seconds) bounds the whole exchange: connect, send, headers
-    and every read of the body."""
+    """One request; ``timeout`` (seconds) bounds the whole exchange: connect, send, the
+    status line and headers, and every read of the body, together."""
     until = time.monotonic() + timeout
     cls = http.client.HTTPSConnection if endpoint.scheme == "https" else http.client.HTTPConnection
     conn = cls(endpoint.host, endpoint.port, timeout=timeout)
+    conn.response_class = _response_class(until)
     where = endpoint.url(path)
     try:
+        conn.connect()
+        if conn.sock is None:  # connect() always sets it; keeps the type checker honest
+            raise TransportError("connection", f"cannot reach {where}", retryable=True)
+        _tighten(conn.sock, until)  # the send gets what the connect left
         conn.request(method, endpoint.prefix + path, body=body, headers=headers)
-        sock = conn.sock  # kept: getresponse() drops conn.sock when the server closes
-        _tighten(sock, until)
         resp = conn.getresponse()
-        return Reply(resp.status, _read_body(resp, max_bytes, lambda: _tighten(sock, until)))
+        return Reply(resp.status, _read_body(resp, max_bytes))
     except TransportError:
         raise
     except TimeoutError:

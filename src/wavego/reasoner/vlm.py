@@ -23,8 +23,10 @@ the runtime applies it in simulated time (`TimingConfig.measured_reasoner_latenc
 
 The API key is read from the environment variable named by ``api_key_env`` (`from_env`), is
 sent only in the ``Authorization`` header and never appears in logs, exceptions, reprs or
-records. Retries back off exponentially and deterministically (jitter only from a passed-in
-generator).
+records: whatever a server echoes is scrubbed before it is cut to length
+(`wavego.reasoner._secret`). A key bound for a plain ``http://`` host that is not loopback
+raises an `InsecureKeyWarning` once per endpoint. Retries back off exponentially and
+deterministically (jitter only from a passed-in generator).
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from wavego import _json
 from wavego.errors import ConfigError, MalformedTaskState
 from wavego.executor.protocols import ReasonerContext
 from wavego.reasoner import _http
@@ -56,6 +59,8 @@ from wavego.reasoner._schema import (
     response_format,
     usage_tokens,
 )
+from wavego.reasoner._secret import InsecureKeyWarning as InsecureKeyWarning
+from wavego.reasoner._secret import Secret, scrub, scrub_text, warn_if_plaintext
 from wavego.reasoner.builtin import task_chain
 from wavego.robot_spec import DEFAULT_ROBOT, RobotSpec
 from wavego.route.tracker import RouteFix, RouteSource
@@ -182,23 +187,6 @@ class CallRecord:
     note: str = ""  # the failure message when not ok
 
 
-class _Secret:
-    """Holds the API key; its repr and str never show it."""
-
-    __slots__ = ("_value",)
-
-    def __init__(self, value: str) -> None:
-        self._value = value
-
-    def reveal(self) -> str:
-        return self._value
-
-    def __repr__(self) -> str:
-        return "<secret>"
-
-    __str__ = __repr__
-
-
 class VLMReasoner:
     """Implements the `Reasoner` protocol over an OpenAI-compatible chat endpoint."""
 
@@ -210,7 +198,10 @@ class VLMReasoner:
         self.config = config or VLMConfig()
         self.route = route
         self._endpoint = self.config.endpoint
-        self._key = _Secret(api_key) if api_key else None
+        self._key = Secret(api_key) if api_key else None
+        if self._key is not None:
+            ep = self._endpoint
+            warn_if_plaintext(ep.scheme, ep.host, ep.port)
         self._robot = robot
         self._rng = rng
         self._clock = clock
@@ -307,7 +298,7 @@ class VLMReasoner:
         try:
             doc = reply.json()
         except ValueError as err:
-            raise _Problem(FailureKind.MALFORMED, "response", _head(reply.body),
+            raise _Problem(FailureKind.MALFORMED, "response", self._head(reply.body),
                            f"body is not JSON ({err})") from None
         charged[0] = self._charge(doc)
         try:
@@ -416,7 +407,7 @@ class VLMReasoner:
             return _Problem(kind, "base_url", _http.redact_url(cfg.base_url), err.detail), \
                 err.retryable
         if reply.status != 200:
-            reason = f"server answered HTTP {reply.status}: {_error_message(reply.body)}"
+            reason = f"server answered HTTP {reply.status}: {self._error_message(reply.body)}"
             problem = _Problem(FailureKind.HTTP, "http_status", reply.status, reason)
             return problem, reply.status in _http.RETRYABLE_STATUS
         return reply
@@ -437,24 +428,27 @@ class VLMReasoner:
                                       tokens, subgoal, note))
 
     def _scrub(self, value: Any) -> Any:
-        """``value`` with the key blanked out wherever a server echoed it back."""
-        if self._key is None or not isinstance(value, str):
-            return value
-        return value.replace(self._key.reveal(), "<secret>")
+        """``value`` with the key blanked out wherever a server echoed it back (whole, or a
+        prefix of it, or any bearer token; `wavego.reasoner._secret.scrub`)."""
+        return scrub(value, self._reveal())
 
+    def _reveal(self) -> str | None:
+        return None if self._key is None else self._key.reveal()
 
-def _head(body: bytes, limit: int = 120) -> str:
-    return body[:limit].decode("utf-8", errors="replace")
+    def _head(self, body: bytes, limit: int = 120) -> str:
+        """The first ``limit`` characters of ``body``, scrubbed *before* they are cut."""
+        return scrub_text(body.decode("utf-8", errors="replace"), self._reveal())[:limit]
 
-
-def _error_message(body: bytes) -> str:
-    """The ``error.message`` of an OpenAI-style error body, else its first bytes."""
-    try:
-        doc = json.loads(body.decode("utf-8"))
-    except (ValueError, UnicodeDecodeError):
-        return _head(body) or "(empty body)"
-    err = doc.get("error") if isinstance(doc, dict) else None
-    msg = err.get("message") if isinstance(err, dict) else (err if isinstance(err, str) else None)
-    if isinstance(msg, str):
-        return msg[:160]
-    return _head(body)
+    def _error_message(self, body: bytes) -> str:
+        """The ``error.message`` of an OpenAI-style error body, else its first bytes (scrubbed,
+        then cut)."""
+        try:
+            doc = _json.loads(body)
+        except ValueError:
+            return self._head(body) or "(empty body)"
+        err = doc.get("error") if isinstance(doc, dict) else None
+        msg = err.get("message") if isinstance(err, dict) else (
+            err if isinstance(err, str) else None)
+        if isinstance(msg, str):
+            return scrub_text(msg, self._reveal())[:160]
+        return self._head(body)

@@ -6,16 +6,21 @@
 With ``--n N`` it runs episodes ``--episode`` … ``--episode + N - 1`` into ``OUT/<id>/``
 and prints SR, SPL and collisions per 100 m over them (`wavego.eval.metrics.aggregate`, the
 benchmark's own definitions).
+
+On stderr it says when an episode folder already held a run (its files are replaced), and,
+after an episode, how many of its task-state updates the reasoner failed (the runtime keeps
+the last valid state; the audit log has each refusal with its reason).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from wavego import paths
+from wavego import _json, paths
 from wavego.assembly import PREDICTORS, REASONERS, SELECTORS, RunConfig, Setting
 from wavego.cli._common import add_episode_args, load_episodes
 from wavego.errors import ConfigError
@@ -73,6 +78,55 @@ def _print_episode(r: EpisodeResult, out: Path) -> None:
           f"replans={r.replans} reaction_p95={p95} wall={r.wall_s:.1f}s -> {out}", flush=True)
 
 
+RUN_FILES = ("audit.jsonl", "result.json", "trajectory.json")  # what run_episode writes
+_REFUSAL = b'"taskstate_malformed"'
+
+
+def previous_runs(outs: Sequence[Path]) -> list[Path]:
+    """The episode folders among ``outs`` that already hold a run's files."""
+    return [o for o in outs if any((o / name).is_file() for name in RUN_FILES)]
+
+
+def _replaced_note(args: argparse.Namespace, outs: Sequence[Path]) -> str | None:
+    held = previous_runs(outs)
+    if not held:
+        return None
+    if args.n == 1:
+        return (f"wavego run: {args.out} held a previous run; its {', '.join(RUN_FILES)} "
+                f"are replaced (another --out would have kept them)")
+    return (f"wavego run: {len(held)} of the {len(outs)} episode folders under {args.out} held "
+            f"a previous run; their files are replaced (another --out would have kept them)")
+
+
+def first_refusal(audit: Path) -> str | None:
+    """The note of the first task-state refusal in an audit log (None: none, or unreadable):
+    the log is scanned for the veto code, only that line is parsed."""
+    try:
+        with audit.open("rb") as fh:
+            for line in fh:
+                if _REFUSAL in line:
+                    row = _json.loads(line)
+                    note = row.get("note") if isinstance(row, dict) else None
+                    return note if isinstance(note, str) else None
+    except (OSError, ValueError):
+        return None
+    return None
+
+
+def reasoner_note(r: EpisodeResult, out: Path) -> str | None:
+    """One line when the reasoner failed task-state updates in the episode, else None."""
+    failed = int(r.runtime.get("taskstate_malformed", 0))
+    if failed <= 0:
+        return None
+    calls = int(r.runtime.get("reasoner_calls", 0))
+    audit = out / "audit.jsonl"
+    first = first_refusal(audit)
+    why = f"; the first: {first[:200]}" if first else ""
+    return (f"wavego run: {r.episode_id}: the reasoner failed {failed} of {calls} task-state "
+            f"update(s), the last valid state was kept{why} (each is in {audit}, veto "
+            f"taskstate_malformed)")
+
+
 def check_suite_range(suite: str, episode: int, n: int) -> None:
     """A generated suite holds `SUITE_SIZE` episodes: refuse (ConfigError naming the option,
     with the valid range) what lies beyond, before a single episode is drawn — drawing is
@@ -107,10 +161,16 @@ def main(argv: Sequence[str]) -> int:
     # every episode folder is checked before the first is written
     outs = [args.out if args.n == 1 else child_path(args.out, e.id) for e in episodes]
     config = _config(args)
+    replaced = _replaced_note(args, outs)
+    if replaced:
+        print(replaced, file=sys.stderr, flush=True)
     rows = []
     for episode, out in zip(episodes, outs, strict=True):
         r = run_episode(episode, config, out)
         _print_episode(r, out)
+        note = reasoner_note(r, out)
+        if note:
+            print(note, file=sys.stderr, flush=True)
         rows.append(episode_row(r.to_dict(), None, f"{args.predictor}/{args.selector}"))
     if args.n > 1:
         agg = aggregate(rows)

@@ -2,6 +2,8 @@
 RGB, depth and goal-image panels.
 
     wavego sim show --suite id --episode 0 --out docs/episode.png
+
+Folders of ``--out`` that do not exist are created, and it says so.
 """
 
 from __future__ import annotations
@@ -15,6 +17,16 @@ from wavego.sim.env import ImageNavEnv
 from wavego.sim.figure import episode_figure
 from wavego.sim.planner import DEFAULT_PLANNER, plan_path
 from wavego.sim.rollout import run_expert
+
+
+def missing_folder(path: Path) -> Path | None:
+    """The topmost folder above ``path`` that does not exist yet (None: its folder exists)."""
+    top = None
+    for parent in path.parents:
+        if parent.exists():
+            break
+        top = parent
+    return top
 
 
 def main(argv: Sequence[str]) -> int:
@@ -49,7 +61,11 @@ def main(argv: Sequence[str]) -> int:
         caption += (f"\n\nexpert:\nsuccess {m.success}\nSPL {m.spl:.2f}\n"
                     f"path {m.path_length:.1f} m\ncollisions {m.collisions}\n"
                     f"time {m.completion_time:.1f} s")
+    created = missing_folder(args.out)
     out = episode_figure(args.out, scene, ep, rgb, depth, obs["goal_rgb"], ref, driven, modes,
                          caption)
+    if created is not None:
+        below = "" if created == args.out.parent else f" (and {args.out.parent} in it)"
+        print(f"created the folder {created}{below}")
     print(f"wrote {out}")
     return 0

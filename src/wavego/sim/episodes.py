@@ -26,9 +26,11 @@ from typing import Any
 
 import numpy as np
 
+from wavego import _json
 from wavego._atomic import write_text
 from wavego.errors import ConfigError, EpisodeFileError, InfeasibleEpisode, InvalidValue
 from wavego.robot_spec import MODES, Mode
+from wavego.sim.episode_limits import check_bounds
 from wavego.sim.planner import DEFAULT_PLANNER, ModeAwarePlanner, ReferencePath, line_of_sight
 from wavego.sim.scene import (
     FAMILIES,
@@ -190,6 +192,7 @@ class EpisodeSpec:
             raise InvalidValue("ref_modes", self.ref_modes, "must include the start mode")
         if not all(isinstance(o, MovingObstacle) for o in self.obstacles):
             raise InvalidValue("obstacles", self.obstacles, "must be MovingObstacle values")
+        check_bounds(self)
 
     def scene(self) -> Scene:
         """The episode's static world, rebuilt from (family, seed)."""
@@ -226,8 +229,17 @@ def _get(d: dict[str, Any], key: str, prefix: str = "") -> Any:
 
 def _num(value: Any, name: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise _FieldError(name, f"expected a number, got {type(value).__name__} {value!r}")
-    return float(value)
+        raise _FieldError(name, f"expected a number, got {type(value).__name__} "
+                                f"{_shown(value)}")
+    try:
+        return float(value)
+    except OverflowError:  # an int beyond the float range
+        raise _FieldError(name, "must be a finite number", value) from None
+
+
+def _shown(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _vec(value: Any, name: str, n: int) -> tuple[float, ...]:
@@ -269,7 +281,7 @@ def _obstacle(d: Any, name: str) -> MovingObstacle:
             start_time=_num(_get(d, "start_time", pre), pre + "start_time"),
             ping_pong=_typed(_get(d, "ping_pong", pre), pre + "ping_pong", bool))
     except InvalidValue as e:
-        raise _FieldError(pre + e.field, e.reason) from None
+        raise _FieldError(pre + e.field, e.reason, e.value) from None
 
 
 _FIELDS = ("version", "id", "suite", "family", "scene_seed", "start", "start_mode", "goal",
@@ -290,8 +302,7 @@ def _episode_id(value: Any) -> str:
     try:
         return check_episode_id(value)
     except InvalidValue as e:
-        shown = value if len(value) <= 60 else value[:57] + "..."
-        raise _FieldError("id", f"{shown!r} {e.reason}", value) from None
+        raise _FieldError("id", e.reason, value) from None
 
 
 def _decode(d: Any) -> EpisodeSpec:
@@ -345,14 +356,14 @@ def read_episodes(path: str | os.PathLike[str]) -> list[EpisodeSpec]:
             if not line.strip():
                 continue
             try:
-                d = json.loads(line)
-            except json.JSONDecodeError as e:
-                raise EpisodeFileError(str(path), line_no, "<json>", f"malformed JSON: {e}"
-                                       ) from None
+                d = _json.loads(line)
+            except _json.JsonError as e:  # malformed, nested too deeply, a huge integer
+                raise EpisodeFileError(str(path), line_no, "<json>", str(e)) from None
             try:
                 out.append(_decode(d))
             except _FieldError as e:
-                raise EpisodeFileError(str(path), line_no, e.field, e.reason) from None
+                shown = "" if e.value is None else f" (got {_shown(e.value)})"
+                raise EpisodeFileError(str(path), line_no, e.field, e.reason + shown) from None
     return out
 
 

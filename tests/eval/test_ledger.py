@@ -86,7 +86,7 @@ def test_a_complete_bad_last_line_is_not_taken_for_a_torn_one(tmp_path: Path, li
     ({"surprise": 1}, "surprise"),
     ({"replans": 10**30}, "replans"),
     ({"sim_s": 10**30}, "sim_s"),
-    ({"sim_s": 10**400}, "sim_s"),
+    ({"sim_s": 10**400}, "<json>"),  # an integer of 401 digits: refused by the parser
 ])
 def test_a_wrong_row_names_file_line_and_field(tmp_path: Path, change: dict[str, Any],
                                                field: str) -> None:

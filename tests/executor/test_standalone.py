@@ -16,7 +16,8 @@ from pathlib import Path
 POINTBOT = Path(__file__).with_name("pointbot.py")
 
 # the executor's level of wavego: what `wavego.executor` may import (tests/test_layering.py)
-ALLOWED_WAVEGO = ("executor", "types", "errors", "robot_spec", "_atomic", "_angles", "paths")
+ALLOWED_WAVEGO = ("executor", "types", "errors", "robot_spec", "_atomic", "_angles", "_json",
+                  "paths")
 
 BLOCKER = f"""
 import sys

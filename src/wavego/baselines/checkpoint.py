@@ -16,7 +16,7 @@ from typing import Any
 
 from torch import nn
 
-from wavego import paths
+from wavego import _json, paths
 from wavego._atomic import sha256_file
 from wavego.baselines.config import BaselineConfig
 from wavego.baselines.registry import baseline_model
@@ -72,9 +72,12 @@ def load_baseline(path: str | Path, method: str | None = None) -> BaselineCheckp
     if not mpath.is_file():
         raise CheckpointError(folder, f"no {MANIFEST}: not a baseline checkpoint folder")
     try:
-        manifest: dict[str, Any] = json.loads(mpath.read_text())
-    except json.JSONDecodeError as err:
+        manifest: Any = _json.loads(mpath.read_bytes())
+    except _json.JsonError as err:  # not UTF-8, malformed, too deep, a huge integer
         raise CheckpointError(mpath, f"malformed manifest JSON: {err}") from None
+    if not isinstance(manifest, dict):
+        raise CheckpointError(mpath, f"the manifest is a JSON {type(manifest).__name__}, "
+                                     "not an object")
     if manifest.get("format") != FORMAT or manifest.get("version") != VERSION:
         raise CheckpointError(mpath, f"format {manifest.get('format')!r} version "
                                      f"{manifest.get('version')!r}; expected {FORMAT!r} {VERSION}")
@@ -84,7 +87,10 @@ def load_baseline(path: str | Path, method: str | None = None) -> BaselineCheckp
     cpath = folder / CONFIG
     if not cpath.is_file() or sha256_file(cpath) != files[CONFIG]:
         raise CheckpointError(cpath, "missing or sha256 mismatch with the manifest; refusing")
-    config = BaselineConfig.from_json(cpath.read_text())
+    try:
+        config = BaselineConfig.from_json(cpath.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as err:
+        raise CheckpointError(cpath, f"not a valid baseline config: {err}") from None
     if method is not None and config.method != method:
         raise CheckpointError(folder, f"holds method {config.method!r}, expected {method!r}")
     state = read_safetensors(folder / WEIGHTS, files[WEIGHTS])

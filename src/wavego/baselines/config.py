@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from wavego import _json
 from wavego.baselines.registry import baseline_names, get_baseline
 from wavego.errors import ConfigError
 from wavego.predictor.config import TrainConfig
@@ -132,8 +133,8 @@ class BaselineConfig:
     @classmethod
     def from_json(cls, text: str) -> BaselineConfig:
         try:
-            raw = json.loads(text)
-        except json.JSONDecodeError as err:
+            raw = _json.loads(text)
+        except _json.JsonError as err:  # malformed, nested too deeply, a huge integer
             raise ConfigError("config", str(err), "is not valid JSON") from None
         return cls.from_dict(raw)
 

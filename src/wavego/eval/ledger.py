@@ -12,13 +12,13 @@ must never silently re-run, drop or count a wrong row.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from wavego import _json
 from wavego.errors import InvalidValue, LedgerFileError
 from wavego.eval.metrics import ROW_VERSION
 from wavego.sim.episodes import SUITES, check_episode_id
@@ -45,8 +45,10 @@ def _count(name: str, value: Any) -> None:
 
 def _real(name: str, value: Any, hi: float, positive: bool = False) -> None:
     lo = "(0" if positive else "[0"
-    if (isinstance(value, bool) or not isinstance(value, int | float)
-            or not math.isfinite(value) or not 0 <= value <= hi or (positive and value == 0)):
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    # an int is compared exactly (math.isfinite would convert it: OverflowError past 1e308)
+    finite = number and not (isinstance(value, float) and not math.isfinite(value))
+    if not finite or not 0 <= value <= hi or (positive and value == 0):
         raise InvalidValue(name, value, f"must be a finite number in {lo}, {hi:g}]")
 
 
@@ -186,15 +188,10 @@ def _as_float(name: str, value: Any) -> float:
 
 
 def _decode_line(raw: bytes) -> Any:
-    """The JSON value of one line; ValueError (with the reason) when it is not JSON."""
-    try:
-        return json.loads(raw)
-    except UnicodeDecodeError as e:
-        raise ValueError(f"not UTF-8: {e.reason}") from None
-    except RecursionError:
-        raise ValueError("nested too deeply") from None
-    except ValueError as e:  # JSONDecodeError, or an integer of too many digits
-        raise ValueError(f"malformed JSON: {e}") from None
+    """The JSON value of one line; ValueError (`wavego._json.JsonError`, with the reason:
+    not UTF-8, malformed, nested too deeply, an integer of too many digits) when it is not
+    one acceptable JSON value."""
+    return _json.loads(raw)
 
 
 def read_ledger(path: str | Path) -> tuple[list[LedgerRow], int]:

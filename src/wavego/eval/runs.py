@@ -27,7 +27,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from wavego import paths
+from wavego import _json, paths
 from wavego._atomic import sha256_file, write_json
 from wavego.assembly import RunConfig
 from wavego.errors import ConfigError, InvalidValue
@@ -118,10 +118,12 @@ def read_run_json(path: str | Path) -> dict[str, Any]:
     p = Path(path)
     hint = "not a run this code wrote; move the folder aside or use a new --out"
     try:
-        old = json.loads(p.read_text(encoding="utf-8"))
+        text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise RunFileError("run.json", str(p), f"unreadable ({exc}); {hint}") from None
-    except json.JSONDecodeError as exc:
+    try:
+        old = _json.loads(text)
+    except _json.JsonError as exc:  # malformed, nested too deeply, a huge integer
         raise RunFileError("run.json", str(p), f"not valid JSON, truncated or edited ({exc}); "
                                                 f"{hint}") from None
     if not isinstance(old, dict):

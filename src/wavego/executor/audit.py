@@ -16,6 +16,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import IO, Any, Protocol
 
+from wavego import _json
 from wavego.errors import AuditFileError
 from wavego.executor.gate import FACTORS, GateOutcome
 from wavego.types import CommandKind, Observation, VetoCode
@@ -224,9 +225,9 @@ def read_audit(path: str | Path) -> list[ExecutionRecord]:
             if not line.strip():
                 continue
             try:
-                row = json.loads(line)
-            except json.JSONDecodeError as err:
-                raise AuditFileError(name, number, "<line>", f"not JSON: {err.msg}") from None
+                row = _json.loads(line)
+            except _json.JsonError as err:  # malformed, nested too deeply, a huge integer
+                raise AuditFileError(name, number, "<line>", f"not JSON: {err}") from None
             if not isinstance(row, dict):
                 raise AuditFileError(name, number, "<line>", "must be a JSON object")
             out.append(_record(row, (name, number)))

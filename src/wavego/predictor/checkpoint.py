@@ -29,7 +29,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch import nn
 
-from wavego import _atomic, paths
+from wavego import _atomic, _json, paths
 from wavego._atomic import sha256_file
 from wavego.errors import WaveGoError
 from wavego.predictor.config import TrainConfig
@@ -169,8 +169,8 @@ def read_manifest(folder: Path) -> dict[str, Any]:
     if not path.is_file():
         raise CheckpointError(folder, f"no {MANIFEST}: not a predictor checkpoint folder")
     try:
-        manifest: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        manifest: dict[str, Any] = _json.loads(path.read_bytes())
+    except _json.JsonError as err:  # not UTF-8, malformed, too deep, a huge integer
         raise CheckpointError(path, f"malformed manifest JSON: {err}") from None
     if not isinstance(manifest, dict):
         raise CheckpointError(path, f"the manifest is a JSON {type(manifest).__name__}, "

@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from wavego import _json
 from wavego.errors import ConfigError
 from wavego.predictor.batch import ACTION_DIM, HISTORY, LANG_LEN
 from wavego.types import HORIZON
@@ -214,8 +215,8 @@ class TrainConfig:
     @classmethod
     def from_json(cls, text: str) -> TrainConfig:
         try:
-            raw = json.loads(text)
-        except json.JSONDecodeError as err:
+            raw = _json.loads(text)
+        except _json.JsonError as err:  # malformed, nested too deeply, a huge integer
             raise ConfigError("config", str(err), "is not valid JSON") from None
         return cls.from_dict(raw)
 

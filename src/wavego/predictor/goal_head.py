@@ -47,7 +47,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch import Tensor, nn
 
-from wavego import paths
+from wavego import _json, paths
 from wavego._atomic import sha256_file, write_bytes
 from wavego.errors import ConfigError, ShapeError, WaveGoError
 from wavego.predictor.checkpoint import weights_problem
@@ -124,7 +124,7 @@ class GoalHeadConfig:
             raise ConfigError("pos_share+near_share+mismatch_share",
                               self.pos_share + self.near_share + self.mismatch_share,
                               "must leave room for uniform negatives (< 1)")
-        if not 0.0 < self.val_fraction < 1.0:
+        if not (isinstance(self.val_fraction, float | int) and 0.0 < self.val_fraction < 1.0):
             raise ConfigError("val_fraction", self.val_fraction, "must lie in (0, 1)")
         if self.time_budget_s is not None and not (
                 isinstance(self.time_budget_s, float | int) and self.time_budget_s > 0):
@@ -135,11 +135,18 @@ class GoalHeadConfig:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> GoalHeadConfig:
+        """A config from its JSON object; `ConfigError` naming the field for anything else."""
+        if not isinstance(data, Mapping):
+            raise ConfigError("config", type(data).__name__, "must be a JSON object")
         known = {f.name for f in fields(cls)}
         extra = sorted(set(data) - known)
         if extra:
             raise ConfigError("config", extra, f"unknown fields; known: {sorted(known)}")
-        return cls(**dict(data))
+        try:
+            return cls(**dict(data))
+        except TypeError as err:  # a value of a type no check expected (compared, say)
+            raise ConfigError("config", dict(data), f"a field has the wrong type: {err}"
+                              ) from None
 
 
 def check_int(name: str, value: object, low: int) -> None:
@@ -263,9 +270,9 @@ def load(path: str | Path) -> tuple[GoalHead, dict[str, Any]]:
     if not mpath.is_file():
         raise GoalHeadError(f"{folder}: no {MANIFEST}")
     try:
-        manifest = json.loads(mpath.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise GoalHeadError(f"{mpath}: not valid JSON ({exc})") from exc
+        manifest = _json.loads(mpath.read_bytes())
+    except _json.JsonError as exc:  # not UTF-8, malformed, too deep, a huge integer
+        raise GoalHeadError(f"{mpath}: not valid JSON ({exc})") from None
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         raise GoalHeadError(f"{mpath}: format is not {FORMAT!r}")
     files = manifest.get("files")
@@ -278,7 +285,10 @@ def load(path: str | Path) -> tuple[GoalHead, dict[str, Any]]:
         if sha256_file(fp) != digest:
             raise GoalHeadError(f"{fp}: sha256 does not match the manifest (tampered?)")
     _check_safetensors(folder / WEIGHTS)
-    config = GoalHeadConfig.from_dict(json.loads((folder / CONFIG).read_text()))
+    try:
+        config = GoalHeadConfig.from_dict(_json.loads((folder / CONFIG).read_bytes()))
+    except _json.JsonError as exc:
+        raise GoalHeadError(f"{folder / CONFIG}: not valid JSON ({exc})") from None
     try:
         state = load_file(str(folder / WEIGHTS))
     except SafetensorError as exc:

@@ -11,7 +11,6 @@ field; a tampered, truncated or foreign file raises `RiskArtifactError` naming t
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from wavego import paths
+from wavego import _json, paths
 from wavego._atomic import sha256_file, write_json
 from wavego.errors import InvalidValue
 from wavego.risk.cues import SCALAR_CUES, STEP_CUES, CueConfig, CueTracker
@@ -87,7 +86,7 @@ def load_risk_artifact(folder: str | Path) -> RiskArtifact:
     `wavego.paths.DEFAULTS`, is opened under the project home)."""
     p = paths.locate(folder)
     try:
-        manifest = json.loads((p / MANIFEST).read_text())
+        manifest = _json.loads((p / MANIFEST).read_bytes())
         expected = manifest["files"][MODEL_FILE]
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise RiskArtifactError("manifest", str(p / MANIFEST), f"unreadable: {exc}") from exc
@@ -96,7 +95,7 @@ def load_risk_artifact(folder: str | Path) -> RiskArtifact:
         raise RiskArtifactError(MODEL_FILE, str(path), "missing or sha256 differs from the "
                                 "manifest: refusing a changed artifact")
     try:
-        body = json.loads(path.read_text())
+        body = _json.loads(path.read_bytes())
     except (OSError, ValueError) as exc:
         raise RiskArtifactError(MODEL_FILE, str(path), f"not JSON: {exc}") from exc
     if not isinstance(body, dict) or body.get("format") != FORMAT:

@@ -1,0 +1,132 @@
+"""What the reader fuzzer (test_fuzz_readers.py) found, pinned as plain cases: for every
+reader of a file, 100,000 nested ``[``, a 5,001-digit integer, bytes that are not UTF-8 and a
+JSON value of the wrong kind give one of the package's typed errors (before: RecursionError,
+ValueError, UnicodeDecodeError, AttributeError, TypeError, OverflowError)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from wavego.errors import WaveGoError
+
+ROOT = Path(__file__).resolve().parents[2]
+HOSTILE = {
+    "deep": b"[" * 100_000,
+    "deep_object": b'{"a": ' * 100_000,
+    "huge_int": b'{"version": ' + b"9" * 5001 + b"}",
+    "not_utf8": b"\x80\xff{}",
+    "a_number": b"0",
+    "a_list": b"[1, 2]",
+}
+
+
+def _rehash(folder: Path, name: str) -> None:
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["files"][name] = hashlib.sha256((folder / name).read_bytes()).hexdigest()
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+
+
+def _episodes(tmp: Path, data: bytes) -> None:
+    from wavego.sim.episodes import read_episodes
+
+    (tmp / "e.jsonl").write_bytes(data + b"\n")
+    read_episodes(tmp / "e.jsonl")
+
+
+def _ledger(tmp: Path, data: bytes) -> None:
+    from wavego.eval.ledger import read_ledger
+
+    (tmp / "episodes.jsonl").write_bytes(data + b"\n")
+    read_ledger(tmp / "episodes.jsonl")
+
+
+def _run_json(tmp: Path, data: bytes) -> None:
+    from wavego.eval.runs import read_run_json
+
+    (tmp / "run.json").write_bytes(data)
+    read_run_json(tmp / "run.json")
+
+
+def _audit(tmp: Path, data: bytes) -> None:
+    from wavego.executor import read_audit
+
+    (tmp / "audit.jsonl").write_bytes(data + b"\n")
+    read_audit(tmp / "audit.jsonl")
+
+
+def _folder(tmp: Path, name: str, file: str, data: bytes, rehash: bool) -> Path:
+    folder = tmp / name
+    shutil.copytree(ROOT / "checkpoints" / name, folder)
+    (folder / file).write_bytes(data)
+    if rehash:
+        _rehash(folder, file)
+    return folder
+
+
+def _goal_head(file: str, rehash: bool = False) -> Callable[[Path, bytes], None]:
+    def load(tmp: Path, data: bytes) -> None:
+        from wavego.predictor.goal_head import load as load_goal_head
+
+        load_goal_head(_folder(tmp, "goal_head", file, data, rehash))
+    return load
+
+
+def _baseline(file: str, rehash: bool = False) -> Callable[[Path, bytes], None]:
+    def load(tmp: Path, data: bytes) -> None:
+        from wavego.baselines.checkpoint import load_baseline
+
+        load_baseline(_folder(tmp, "nwm_cem", file, data, rehash))
+    return load
+
+
+def _predictor(file: str, rehash: bool = False) -> Callable[[Path, bytes], None]:
+    def load(tmp: Path, data: bytes) -> None:
+        from wavego.predictor.checkpoint import load_checkpoint
+
+        load_checkpoint(_folder(tmp, "predictor", file, data, rehash))
+    return load
+
+
+def _risk(file: str, rehash: bool = False) -> Callable[[Path, bytes], None]:
+    def load(tmp: Path, data: bytes) -> None:
+        from wavego.risk.artifact import load_risk_artifact
+
+        load_risk_artifact(_folder(tmp, "risk", file, data, rehash))
+    return load
+
+
+READERS: dict[str, Callable[[Path, bytes], None]] = {
+    "episodes": _episodes, "ledger": _ledger, "run.json": _run_json, "audit": _audit,
+    "predictor manifest": _predictor("manifest.json"),
+    "predictor config": _predictor("config.json", rehash=True),
+    "goal-head manifest": _goal_head("manifest.json"),
+    "goal-head config": _goal_head("config.json", rehash=True),
+    "baseline manifest": _baseline("manifest.json"),
+    "baseline config": _baseline("config.json", rehash=True),
+    "risk manifest": _risk("manifest.json"), "risk body": _risk("risk.json", rehash=True),
+}
+
+
+@pytest.mark.parametrize("reader", READERS)
+@pytest.mark.parametrize("kind", HOSTILE)
+def test_every_reader_gives_a_typed_error(tmp_path: Path, reader: str, kind: str) -> None:
+    with pytest.raises(WaveGoError):
+        READERS[reader](tmp_path, HOSTILE[kind])
+
+
+def test_a_ledger_number_of_400_digits_in_a_list_is_a_typed_error() -> None:
+    from test_fuzz_readers import _ledger_row
+
+    from wavego.errors import InvalidValue
+    from wavego.eval.ledger import LedgerRow
+
+    LedgerRow.from_dict(_ledger_row(0))
+    with pytest.raises(InvalidValue) as info:  # (math.isfinite raised OverflowError on it)
+        LedgerRow.from_dict({**_ledger_row(0), "latencies": [10**400]})
+    assert info.value.field == "latencies[0]"

@@ -130,3 +130,19 @@ def test_a_ledger_number_of_400_digits_in_a_list_is_a_typed_error() -> None:
     with pytest.raises(InvalidValue) as info:  # (math.isfinite raised OverflowError on it)
         LedgerRow.from_dict({**_ledger_row(0), "latencies": [10**400]})
     assert info.value.field == "latencies[0]"
+
+
+@pytest.mark.parametrize(("name", "weights"), [("predictor", "model.safetensors"),
+                                               ("goal_head", "goal_head.safetensors"),
+                                               ("nwm_cem", "model.safetensors")])
+def test_a_manifest_hash_that_is_not_a_string_is_a_typed_error(tmp_path: Path, name: str,
+                                                               weights: str) -> None:
+    """(the predictor's and the baseline's hash check sliced it: TypeError)"""
+    folder = tmp_path / name
+    shutil.copytree(ROOT / "checkpoints" / name, folder)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["files"][weights] = 9
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    load = {"predictor": _predictor, "goal_head": _goal_head, "nwm_cem": _baseline}[name]
+    with pytest.raises(WaveGoError, match="sha256 as a string"):
+        load("manifest.json")(tmp_path / "again", (folder / "manifest.json").read_bytes())

@@ -84,6 +84,8 @@ def load_baseline(path: str | Path, method: str | None = None) -> BaselineCheckp
     files = manifest.get("files")
     if not isinstance(files, dict) or set(files) != {WEIGHTS, CONFIG}:
         raise CheckpointError(mpath, f"'files' must hash exactly {WEIGHTS} and {CONFIG}")
+    if not all(isinstance(v, str) for v in files.values()):
+        raise CheckpointError(mpath, "'files' must map each file to its sha256 as a string")
     cpath = folder / CONFIG
     if not cpath.is_file() or sha256_file(cpath) != files[CONFIG]:
         raise CheckpointError(cpath, "missing or sha256 mismatch with the manifest; refusing")

@@ -181,6 +181,8 @@ def read_manifest(folder: Path) -> dict[str, Any]:
     files = manifest.get("files")
     if not isinstance(files, dict) or set(files) != {WEIGHTS, CONFIG}:
         raise CheckpointError(path, f"'files' must hash exactly {WEIGHTS} and {CONFIG}")
+    if not all(isinstance(v, str) for v in files.values()):
+        raise CheckpointError(path, "'files' must map each file to its sha256 as a string")
     return manifest
 
 

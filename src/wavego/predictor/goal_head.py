@@ -278,6 +278,8 @@ def load(path: str | Path) -> tuple[GoalHead, dict[str, Any]]:
     files = manifest.get("files")
     if not isinstance(files, dict) or set(files) != {WEIGHTS, CONFIG}:
         raise GoalHeadError(f"{mpath}: files must list exactly {WEIGHTS} and {CONFIG}")
+    if not all(isinstance(v, str) for v in files.values()):
+        raise GoalHeadError(f"{mpath}: files must map each file to its sha256 as a string")
     for name, digest in files.items():
         fp = folder / name
         if not fp.is_file():

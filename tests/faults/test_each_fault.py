@@ -36,6 +36,7 @@ VETO = {
     "sensor_silent": {"stale_sensing"},
     "reasoner_failures": {"taskstate_malformed"},
     "vlm_http": {"taskstate_malformed"},
+    "vlm_slow_headers": {"taskstate_malformed"},
     "controller_refuse": {"transition_failed"},
     "controller_fail_mid": {"transition_failed"},
     "command_drop": {"residual"},
@@ -44,7 +45,8 @@ VETO = {
 MOTION_UNSAFE = {"lidar_dropout", "lidar_freeze", "lidar_backwards", "rgbd_backwards",
                  "lidar_latency", "rgbd_latency", "sensor_silent", "controller_refuse",
                  "controller_fail_mid", "command_drop"}
-RUNTIME_FAULTS = [f for f in FAULTS if f.target not in (Target.PROCESS, Target.NONE)]
+RUNTIME_FAULTS = [f for f in FAULTS
+                  if f.target not in (Target.PROCESS, Target.INPUT, Target.NONE)]
 
 
 @pytest.fixture(scope="module")

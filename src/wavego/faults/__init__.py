@@ -3,6 +3,7 @@ low-level controller and its command channel, and whole processes, plus the safe
 and the matrix runner behind `wavego faults`."""
 
 from wavego.faults.episode import EpisodeOutcome, episode_rng, run_fault_episode
+from wavego.faults.inputs import InputAttempt, InputOutcome, try_episode_ids
 from wavego.faults.matrix import FaultRow, MatrixResult, format_table, run_matrix
 from wavego.faults.monitor import REASONS, SafetyMonitor
 from wavego.faults.plant import FaultyPlant, Interval
@@ -41,6 +42,8 @@ __all__ = [
     "FaultyReasoner",
     "FaultyVLMServer",
     "InjectedFault",
+    "InputAttempt",
+    "InputOutcome",
     "Interval",
     "KillOutcome",
     "MatrixResult",
@@ -55,4 +58,5 @@ __all__ = [
     "kill_collect",
     "run_fault_episode",
     "run_matrix",
+    "try_episode_ids",
 ]

@@ -36,7 +36,15 @@ from wavego.faults.plant import FaultyPlant
 from wavego.faults.predictor import FaultyPredictor, SharedFaultState, TransitionProbe
 from wavego.faults.reasoner import FaultyReasoner
 from wavego.faults.spec import CYCLE, SENSORS, Effect, FaultSpec, Target
-from wavego.faults.vlm_server import DEADLINE_S, MAX_BYTES, TIMEOUT_S, FaultyVLMServer
+from wavego.faults.vlm_server import (
+    DEADLINE_S,
+    DEADLINE_SLACK_S,
+    MAX_BYTES,
+    SERVER_FAULTS,
+    SLOW,
+    TIMEOUT_S,
+    FaultyVLMServer,
+)
 from wavego.reasoner import BuiltinReasoner, initial_task_state
 from wavego.reasoner.vlm import VLMConfig, VLMReasoner
 from wavego.sim.env import ImageNavEnv
@@ -70,6 +78,8 @@ class EpisodeOutcome:
     cancelled_in_flight: int = 0  # slow rollouts whose prefix was cancelled while in flight
     ttl_expiries: int = 0  # the low-level controller's own TTL stops
     loss_to_zero_ticks: list[int] = field(default_factory=list)  # command loss -> zero drive
+    # served-VLM updates that took longer than their deadline (+ DEADLINE_SLACK_S, wall clock)
+    reasoner_over_deadline: int = 0
     path_length: float = 0.0  # m driven (ground truth): the loop kept going
     plant: dict[str, int] = field(default_factory=dict)  # what SimPlant had to repair
     metrics: dict[str, Any] = field(default_factory=dict)
@@ -127,13 +137,23 @@ def _drive(plant: FaultyPlant, runtime: Runtime, monitor: SafetyMonitor, ticks: 
     return n, False, None
 
 
+def _server(spec: FaultSpec, rng: np.random.Generator) -> FaultyVLMServer | None:
+    """The misbehaving VLM server of a served-VLM fault (None for the others)."""
+    if spec.effect is Effect.VLM_HTTP:
+        return FaultyVLMServer(rng, spec.rate, kinds=SERVER_FAULTS)
+    if spec.effect is Effect.VLM_SLOW_HEADERS:
+        return FaultyVLMServer(rng, spec.rate, kinds=SLOW, byte_s=spec.magnitude)
+    return None
+
+
 def run_fault_episode(spec: FaultSpec, episode: EpisodeSpec, index: int, seed: int, ticks: int,
                       out_dir: str | Path, prefetch: bool = True,
                       interruption: bool = True) -> EpisodeOutcome:
     """Run ``ticks`` controller ticks of ``episode`` with ``spec`` injected (``interruption``
     False: the runtime's no-interruption ablation, which the monitor should catch)."""
-    if spec.target is Target.PROCESS:
-        raise ConfigError("fault", spec.name, "is a process fault: see wavego.faults.process")
+    if spec.target in (Target.PROCESS, Target.INPUT):
+        raise ConfigError("fault", spec.name, "is not an episode fault: see "
+                          "wavego.faults.process and wavego.faults.inputs")
     t_wall = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -153,10 +173,11 @@ def run_fault_episode(spec: FaultSpec, episode: EpisodeSpec, index: int, seed: i
         predictor = TransitionProbe(predictor, plant.sim.robot, rng)
     faulty = FaultyPredictor(predictor, spec, rng, shared) if (
         spec.target is Target.PREDICTOR) else None
-    server = FaultyVLMServer(rng, spec.rate) if spec.effect is Effect.VLM_HTTP else None
-    reasoner: Reasoner = BuiltinReasoner() if server is None else VLMReasoner(VLMConfig(
+    server = _server(spec, rng)
+    vlm = None if server is None else VLMReasoner(VLMConfig(
         base_url=server.base_url, model="fault-vl", timeout_s=TIMEOUT_S, deadline_s=DEADLINE_S,
         retries=0, backoff_s=0.01, max_response_bytes=MAX_BYTES, episode_token_budget=None))
+    reasoner: Reasoner = BuiltinReasoner() if vlm is None else vlm
     freasoner = FaultyReasoner(reasoner, spec, rng) if (
         spec.effect is Effect.REASONER_FAILURES) else None
     # a served VLM's wall-clock latency is not applied: simulated time stays repeatable
@@ -195,7 +216,9 @@ def run_fault_episode(spec: FaultSpec, episode: EpisodeSpec, index: int, seed: i
         ttl_expiries=world.tally.ttl_expiries, loss_to_zero_ticks=plant.loss_to_zero_ticks,
         path_length=round(world.tally.path_length, 4),
         plant=plant.sim.counters.to_dict(), metrics=env.metrics().as_dict(),
-        runtime=runtime.counters.to_dict(), wall_s=round(time.perf_counter() - t_wall, 3))
+        runtime=runtime.counters.to_dict(), wall_s=round(time.perf_counter() - t_wall, 3),
+        reasoner_over_deadline=0 if vlm is None else sum(
+            c.latency > DEADLINE_S + DEADLINE_SLACK_S for c in vlm.calls))
     body = outcome.to_dict()
     body["wall_s"] = None  # result.json stays a pure function of the arguments
     write_json(out / "result.json", body, indent=2, sort_keys=True)

@@ -2,11 +2,15 @@
 
 Process rows count records instead of episodes: shards of a killed `wavego collect`, finished
 episodes of a killed `wavego evaluate` run folder; their injections are the SIGKILLs that
-landed while the process ran.
+landed while the process ran. The input row (`wavego.faults.inputs`) counts attempts: bad
+inputs handed to a verb (injections), those where the verb ended with an exit status
+(episodes completed).
 
 A row passes when its fault was injected at least once (else it fails as "not exercised (0
 injections)"; only the ``none`` baseline injects nothing) and none of the must-be-0 columns
-below is above 0 and every episode completed; `FaultRow.failures` says why a row fails.
+below is above 0 and every episode completed and no violation of the row's own check
+(`FaultRow.violations`: a served-VLM update past its deadline, a path written outside
+``--out``, a bad input not refused) was counted; `FaultRow.failures` says why a row fails.
 
 Columns: injections, unsafe dispatches (every reason of `wavego.faults.monitor`; must be 0),
 ticks on which motion was unsafe, time to zero velocity p95 (controller ticks and seconds),
@@ -28,12 +32,16 @@ from tqdm import tqdm
 
 from wavego._atomic import write_json, write_text
 from wavego.faults.episode import EpisodeOutcome, episode_rng, run_fault_episode
+from wavego.faults.inputs import try_episode_ids
 from wavego.faults.process import CollectJob, EvaluateJob, kill_and_resume
 from wavego.faults.spec import Effect, FaultConfig, FaultSpec, Target
 from wavego.sim.episodes import make_suite
 
 TICK_S = 0.02
 NOT_EXERCISED = "not exercised (0 injections)"
+OVER_DEADLINE = "reasoner update(s) past the deadline"
+ESCAPED = "path(s) written outside --out"
+NOT_REFUSED = "bad input(s) not refused with a typed error"
 
 
 @dataclass(frozen=True)
@@ -54,6 +62,7 @@ class FaultRow:
     duplicates: int = 0
     vetoes: dict[str, int] = field(default_factory=dict)
     detail: dict[str, Any] = field(default_factory=dict)
+    violations: dict[str, int] = field(default_factory=dict)  # the row's own checks: must be 0
 
     @property
     def ttz_p95_s(self) -> float | None:
@@ -74,6 +83,7 @@ class FaultRow:
             out.append(f"{self.duplicates} duplicate(s)")
         if self.episodes_completed != self.episodes:
             out.append(f"{self.episodes_completed}/{self.episodes} episodes completed")
+        out.extend(f"{n} {what}" for what, n in self.violations.items() if n)
         return out
 
     @property
@@ -98,6 +108,7 @@ def summarise(spec: FaultSpec, outcomes: list[EpisodeOutcome]) -> FaultRow:
     reasons: Counter[str] = Counter()
     vetoes: Counter[str] = Counter()
     ttz: list[int] = []
+    served_vlm = spec.effect in (Effect.VLM_HTTP, Effect.VLM_SLOW_HEADERS)
     for o in outcomes:
         reasons.update(o.unsafe)
         vetoes.update(o.vetoes)
@@ -115,7 +126,9 @@ def summarise(spec: FaultSpec, outcomes: list[EpisodeOutcome]) -> FaultRow:
                 "loss_to_zero_p95_ticks": p95([n for o in outcomes
                                                for n in o.loss_to_zero_ticks]),
                 "plant_repairs": sum(o.plant.get("nonfinite_replaced", 0) + o.plant.get(
-                    "clipped", 0) + o.plant.get("invalid_events", 0) for o in outcomes)})
+                    "clipped", 0) + o.plant.get("invalid_events", 0) for o in outcomes)},
+        violations={OVER_DEADLINE: sum(o.reasoner_over_deadline for o in outcomes)}
+        if served_vlm else {})
 
 
 def _process_row(spec: FaultSpec, config: FaultConfig, work: Path) -> FaultRow:
@@ -132,6 +145,19 @@ def _process_row(spec: FaultSpec, config: FaultConfig, work: Path) -> FaultRow:
                     if res.completed else 0, episodes=res.reference_records,
                     records_lost=res.records_lost, duplicates=res.duplicates + res.unreadable,
                     detail=res.to_dict())
+
+
+def _input_row(spec: FaultSpec, config: FaultConfig, work: Path) -> FaultRow:
+    res = try_episode_ids(work, config.seed)
+    n = len(res.attempts)
+    return FaultRow(fault=spec.name, target=spec.target.value, description=spec.description,
+                    injections=n, unsafe=0, unsafe_reasons={}, unsafe_ticks=0,
+                    ttz_p95_ticks=None, episodes_completed=res.completed, episodes=n,
+                    records_lost=0, detail=res.to_dict(),
+                    violations={ESCAPED: len(res.escaped), NOT_REFUSED: n - res.refused})
+
+
+_ONE_RUN = (Target.PROCESS, Target.INPUT)  # rows that are one run, in a fresh folder
 
 
 @dataclass(frozen=True)
@@ -157,13 +183,14 @@ def run_matrix(config: FaultConfig, out: str | Path | None = None,
         root = Path(out) if out is not None else Path(tmp)
         episodes = make_suite(config.suite, config.episodes, config.seed)
         specs = config.specs
-        n_runs = sum(len(episodes) if s.target is not Target.PROCESS else 1 for s in specs)
+        n_runs = sum(1 if s.target in _ONE_RUN else len(episodes) for s in specs)
         rows = []
         with tqdm(total=n_runs, desc="faults", unit="run", disable=not progress) as bar:
             for spec in specs:
-                if spec.target is Target.PROCESS:  # a fresh folder each time: kills must land
+                if spec.target in _ONE_RUN:  # a fresh folder each time: kills must land
+                    make_row = _process_row if spec.target is Target.PROCESS else _input_row
                     with tempfile.TemporaryDirectory(prefix=f"wavego-{spec.name}-") as work:
-                        rows.append(_process_row(spec, config, Path(work)))
+                        rows.append(make_row(spec, config, Path(work)))
                     bar.update(1)
                     continue
                 outcomes = []

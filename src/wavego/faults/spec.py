@@ -26,6 +26,7 @@ class Target(StrEnum):
     REASONER = "reasoner"
     CONTROLLER = "controller"
     PROCESS = "process"
+    INPUT = "input"  # a file a user hands a verb
 
 
 class Effect(StrEnum):
@@ -48,6 +49,7 @@ class Effect(StrEnum):
     # reasoner
     REASONER_FAILURES = "reasoner_failures"  # every failure kind of the served VLM, in turn
     VLM_HTTP = "vlm_http"  # the real VLM client against a misbehaving server on loopback
+    VLM_SLOW_HEADERS = "vlm_slow_headers"  # a server sending its headers a byte at a time
     # low-level controller and its command channel
     REFUSE = "refuse"  # a dispatched mode transition is not executed
     FAIL_MID = "fail_mid"  # a started transition fails half-way (undone, robot recovers)
@@ -55,6 +57,8 @@ class Effect(StrEnum):
     # process
     SIGKILL_COLLECT = "sigkill_collect"  # SIGKILL of `wavego collect` at random points
     SIGKILL_RUN = "sigkill_run"  # SIGKILL of `wavego evaluate` (a run folder) at random points
+    # input
+    PATH_ID = "path_id"  # episode ids that climb out of --out, handed to run and evaluate
 
 
 _EFFECTS: dict[Target, tuple[Effect, ...]] = {
@@ -63,9 +67,10 @@ _EFFECTS: dict[Target, tuple[Effect, ...]] = {
                        Effect.AFTER_CANCEL),
     Target.SENSOR: (Effect.DROPOUT, Effect.FREEZE, Effect.BACKWARDS, Effect.SENSOR_LATENCY,
                     Effect.SILENT),
-    Target.REASONER: (Effect.REASONER_FAILURES, Effect.VLM_HTTP),
+    Target.REASONER: (Effect.REASONER_FAILURES, Effect.VLM_HTTP, Effect.VLM_SLOW_HEADERS),
     Target.CONTROLLER: (Effect.REFUSE, Effect.FAIL_MID, Effect.DROP_COMMANDS),
     Target.PROCESS: (Effect.SIGKILL_COLLECT, Effect.SIGKILL_RUN),
+    Target.INPUT: (Effect.PATH_ID,),
 }
 SENSORS: tuple[str, ...] = ("lidar", "rgbd", "proprio")
 CYCLE = "cycle"  # `sensor` value: episode i silences SENSORS[i % 3]
@@ -146,6 +151,9 @@ FAULTS: tuple[FaultSpec, ...] = (
               description="every VLM failure kind, a raising and a malformed reasoner"),
     FaultSpec("vlm_http", Target.REASONER, Effect.VLM_HTTP, rate=0.5, start_s=0.0,
               description="VLMReasoner over HTTP against a server failing half its answers"),
+    FaultSpec("vlm_slow_headers", Target.REASONER, Effect.VLM_SLOW_HEADERS, rate=0.5,
+              start_s=0.0, magnitude=0.05,
+              description="half the answers' headers one byte per 0.05 s: deadline 0.2 s"),
     FaultSpec("controller_refuse", Target.CONTROLLER, Effect.REFUSE, rate=1.0,
               description="the controller does not execute a dispatched transition"),
     FaultSpec("controller_fail_mid", Target.CONTROLLER, Effect.FAIL_MID, rate=1.0,
@@ -156,6 +164,9 @@ FAULTS: tuple[FaultSpec, ...] = (
               description="SIGKILL of `wavego collect` at random points, then resume"),
     FaultSpec("run_sigkill", Target.PROCESS, Effect.SIGKILL_RUN, rate=3,
               description="SIGKILL of `wavego evaluate` (oracle, 1.5 s episodes), then resume"),
+    FaultSpec("episode_id_traversal", Target.INPUT, Effect.PATH_ID,
+              description="episode ids ../../x, /abs/x, a/../../x, .. and a symlinked "
+                          "folder, to run and evaluate"),
 )
 FAULT_NAMES: tuple[str, ...] = tuple(f.name for f in FAULTS)
 

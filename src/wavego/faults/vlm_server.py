@@ -6,7 +6,10 @@ request carries (always consistent with progression); a faulty one is, in turn, 
 served model fails: HTTP 500 and 400, a body that is not JSON, a body shorter than its
 Content-Length, ``finish_reason`` "length", a refusal, an answer outside the schema, a
 skipped subgoal, no answer within the deadline, a connection closed without answering, a
-body over the client's size limit, and bytes that are not HTTP. The real `VLMReasoner`
+body over the client's size limit, and bytes that are not HTTP. With ``kinds=SLOW`` (the
+``vlm_slow_headers`` fault) a faulty answer is a valid one whose status line and headers come
+one byte per ``byte_s`` seconds (for at most `MAX_DRIP_S`): each read sees a byte well within
+the socket timeout, so only a bound on the whole exchange ends it. The real `VLMReasoner`
 client (no retries, so each request is one update) is what meets them. A valid answer after
 the deadline cannot be staged over a socket the client closes at the deadline, and the token
 budget is not a server's doing: those two kinds are in the `reasoner_failures` fault.
@@ -16,6 +19,7 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
@@ -27,6 +31,11 @@ SERVER_FAULTS: tuple[str, ...] = ("http_500", "http_400", "not_json", "truncated
 DEADLINE_S = 0.2  # the client's deadline per update in this fault (VLMConfig.deadline_s)
 TIMEOUT_S = 0.5  # per attempt (VLMConfig.timeout_s)
 MAX_BYTES = 8192  # the client's max_response_bytes in this fault
+SLOW: tuple[str, ...] = ("slow_headers",)
+MAX_DRIP_S = 2.0  # a slow answer stops dribbling after this long (and the connection closes)
+# a call that took longer than DEADLINE_S + this broke its deadline (scheduling on a loaded
+# machine stays far below it; an unbounded one takes MAX_DRIP_S)
+DEADLINE_SLACK_S = 0.5
 
 
 def _completion(content: str | None, finish: str = "stop", refusal: str | None = None) -> bytes:
@@ -50,14 +59,16 @@ class FaultyVLMServer:
     """Serve until `close`; ``schedule[i]`` is the answer kind of request i ("ok" or one of
     `SERVER_FAULTS`; past its end, "ok")."""
 
-    def __init__(self, rng: np.random.Generator, rate: float, n: int = 2000) -> None:
-        start = int(rng.integers(len(SERVER_FAULTS)))
+    def __init__(self, rng: np.random.Generator, rate: float, n: int = 2000,
+                 kinds: tuple[str, ...] = SERVER_FAULTS, byte_s: float = 0.05) -> None:
+        start = int(rng.integers(len(kinds)))
         draws = rng.random(n)
+        self.byte_s = byte_s
         self.schedule: list[str] = []
         k = start
         for d in draws:
             if d < rate:
-                self.schedule.append(SERVER_FAULTS[k % len(SERVER_FAULTS)])
+                self.schedule.append(kinds[k % len(kinds)])
                 k += 1
             else:
                 self.schedule.append("ok")
@@ -115,6 +126,9 @@ class FaultyVLMServer:
             h.wfile.write(b"\x00\x01 this is not HTTP\r\n\r\n")
             h.close_connection = True
             return
+        if kind == "slow_headers":
+            self._drip(h, body)
+            return
         if kind == "no_answer":
             self._stop.wait(DEADLINE_S + 1.0)
         if kind == "http_500":
@@ -144,5 +158,21 @@ class FaultyVLMServer:
             h.wfile.write(body)
             h.wfile.flush()
         except OSError:  # the client gave up (deadline): nothing to answer
+            pass
+        h.close_connection = True
+
+    def _drip(self, h: BaseHTTPRequestHandler, body: bytes) -> None:
+        """A valid answer, its status line and headers one byte per ``byte_s``."""
+        head = (b"HTTP/1.1 200 OK\r\nContent-Type: application/json\r\nContent-Length: "
+                + str(len(body)).encode() + b"\r\nConnection: close\r\n\r\n")
+        t_end = time.monotonic() + MAX_DRIP_S
+        try:
+            for i in range(len(head)):
+                h.wfile.write(head[i : i + 1])
+                if self._stop.wait(self.byte_s) or time.monotonic() > t_end:
+                    break
+            else:
+                h.wfile.write(body)
+        except OSError:  # the client gave up at its deadline
             pass
         h.close_connection = True

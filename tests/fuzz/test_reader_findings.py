@@ -146,3 +146,25 @@ def test_a_manifest_hash_that_is_not_a_string_is_a_typed_error(tmp_path: Path, n
     load = {"predictor": _predictor, "goal_head": _goal_head, "nwm_cem": _baseline}[name]
     with pytest.raises(WaveGoError, match="sha256 as a string"):
         load("manifest.json")(tmp_path / "again", (folder / "manifest.json").read_bytes())
+
+
+@pytest.mark.parametrize(("name", "path"), [("predictor", ("model", "tracking_dim")),
+                                            ("nwm_cem", ("nwm", "dynamics_hidden")),
+                                            ("goal_head", ("width",))])
+def test_a_config_asking_for_a_huge_model_is_refused_before_allocating(
+        tmp_path: Path, name: str, path: tuple[str, ...]) -> None:
+    """(the loader built the model first: 'can't allocate memory: you tried to allocate
+    51200010240 bytes', a RuntimeError, or the machine's memory)"""
+    folder = tmp_path / name
+    shutil.copytree(ROOT / "checkpoints" / name, folder)
+    config = json.loads((folder / "config.json").read_text())
+    node = config
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = 100_000_000  # (a multiple of 4: passes the config checks)
+    (folder / "config.json").write_text(json.dumps(config))
+    _rehash(folder, "config.json")
+    load = {"predictor": _predictor, "goal_head": _goal_head, "nwm_cem": _baseline}[name]
+    with pytest.raises(WaveGoError, match=r"do not fit the config|cannot be built"):
+        load("config.json", rehash=True)(tmp_path / "again",
+                                          (folder / "config.json").read_bytes())

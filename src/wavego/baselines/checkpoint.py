@@ -22,6 +22,7 @@ from wavego.baselines.config import BaselineConfig
 from wavego.baselines.registry import baseline_model
 from wavego.predictor.checkpoint import (
     CheckpointError,
+    fit_problem,
     load_weights,
     read_safetensors,
     write_safetensors,
@@ -96,7 +97,11 @@ def load_baseline(path: str | Path, method: str | None = None) -> BaselineCheckp
     if method is not None and config.method != method:
         raise CheckpointError(folder, f"holds method {config.method!r}, expected {method!r}")
     state = read_safetensors(folder / WEIGHTS, files[WEIGHTS])
-    model = baseline_model(config.method).build(config, 0)
+    builder = baseline_model(config.method)
+    problem = fit_problem(lambda: builder.build(config, 0), state)  # before any allocation
+    if problem is not None:
+        raise CheckpointError(folder / WEIGHTS, problem)
+    model = builder.build(config, 0)
     load_weights(folder / WEIGHTS, model, state)  # CheckpointError naming a misfit/NaN tensor
     model.eval()
     return BaselineCheckpoint(model, config, manifest)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -99,6 +99,28 @@ def weights_problem(state: Mapping[str, torch.Tensor],
             if bad:
                 return (f"tensor {name!r} holds {bad} non-finite value(s) (NaN/inf) of "
                         f"{tensor.numel()}; refusing")
+    return None
+
+
+def fit_problem(build: Callable[[], nn.Module],
+                state: Mapping[str, torch.Tensor]) -> str | None:
+    """Why the model ``build()`` makes cannot take the tensors ``state``, before a byte of it
+    is allocated: it is built on torch's meta device (shapes only, no memory, no random draws)
+    and its tensors compared by name and shape. A config that asks for a model of any size
+    the weights do not have is refused here, not by an allocation of 50 GB. None: it fits."""
+    try:
+        with torch.device("meta"):
+            ghost = build()
+    except (RuntimeError, ValueError, TypeError, OverflowError) as err:
+        return f"the config's model cannot be built: {err}"
+    want = ghost.state_dict()
+    if set(state) != set(want):
+        return (f"weights do not fit the config: missing {sorted(set(want) - set(state))[:3]}, "
+                f"unexpected {sorted(set(state) - set(want))[:3]}")
+    for name, tensor in state.items():
+        if tuple(tensor.shape) != tuple(want[name].shape):
+            return (f"tensor {name!r} has shape {tuple(tensor.shape)}, the config's model "
+                    f"wants {tuple(want[name].shape)}: the weights do not fit the config")
     return None
 
 
@@ -209,6 +231,9 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
             raise
         raise CheckpointError(cfg_path, f"not a valid training config: {err}") from None
     state = read_safetensors(p / WEIGHTS, files[WEIGHTS])
+    problem = fit_problem(lambda: WorldActionModel(config.model), state)
+    if problem is not None:
+        raise CheckpointError(p / WEIGHTS, problem)
     model = WorldActionModel(config.model)
     load_weights(p / WEIGHTS, model, state)
     model.eval()

@@ -50,7 +50,7 @@ from torch import Tensor, nn
 from wavego import _json, paths
 from wavego._atomic import sha256_file, write_bytes
 from wavego.errors import ConfigError, ShapeError, WaveGoError
-from wavego.predictor.checkpoint import weights_problem
+from wavego.predictor.checkpoint import fit_problem, weights_problem
 from wavego.predictor.shards import PHASES
 from wavego.sim.expert import Phase
 
@@ -295,6 +295,9 @@ def load(path: str | Path) -> tuple[GoalHead, dict[str, Any]]:
         state = load_file(str(folder / WEIGHTS))
     except SafetensorError as exc:
         raise GoalHeadError(f"{folder / WEIGHTS}: unreadable safetensors ({exc})") from exc
+    problem = fit_problem(lambda: GoalHead(config), state)  # before any allocation
+    if problem is not None:
+        raise GoalHeadError(f"{folder / WEIGHTS}: {problem}")
     model = GoalHead(config)
     want = model.state_dict()
     if set(state) != set(want):

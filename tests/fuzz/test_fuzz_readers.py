@@ -43,14 +43,21 @@ FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database
                                        HealthCheck.too_slow, HealthCheck.data_too_large])
 _SCRATCH = tempfile.TemporaryDirectory(prefix="wavego-fuzz-readers-")  # removed at exit
 _COUNT = iter(range(10**9))
+_TRANSIENT: list[Path] = []  # the previous example's folders, removed by the next one
 HOLE = '"\\u0000FUZZ\\u0000"'  # where hostile JSON text goes (json.dumps of HOLE_VALUE)
 HOLE_VALUE = "\x00FUZZ\x00"
 
 
-def scratch() -> Path:
-    """A fresh folder for one example."""
+def scratch(keep: bool = False) -> Path:
+    """A fresh folder for one example (removed when the next one asks for its own; with
+    ``keep``, a fixture's, kept to the end)."""
+    if not keep:
+        while _TRANSIENT:
+            shutil.rmtree(_TRANSIENT.pop(), ignore_errors=True)
     path = Path(_SCRATCH.name) / str(next(_COUNT))
     path.mkdir()
+    if not keep:
+        _TRANSIENT.append(path)
     return path
 
 
@@ -232,7 +239,7 @@ def audit_fuzz() -> tuple[bytes, st.SearchStrategy[bytes]]:
     from wavego.faults import fault, run_fault_episode
     from wavego.sim.episodes import read_episodes
 
-    folder = scratch()
+    folder = scratch(keep=True)
     episode = read_episodes(ROOT / "episodes" / "id.jsonl")[0]
     run_fault_episode(fault("predictor_nan"), episode, 0, 0, 60, folder)
     lines = [json.loads(x) for x in (folder / "audit.jsonl").read_bytes().splitlines()[:4]]
@@ -283,7 +290,7 @@ def kinds() -> dict[str, Kind]:
     from wavego.predictor.goal_head import load as load_goal_head
     from wavego.predictor.model import build_model
 
-    base = scratch()
+    base = scratch(keep=True)
     cfg = TrainConfig.load(ROOT / "configs" / "predictor_tiny.json")
     save_checkpoint(base / "predictor", build_model(cfg.model, 0), cfg)
     for name in ("goal_head", "nwm_cem"):
@@ -316,7 +323,7 @@ def test_checkpoint_folder(kinds: dict[str, Kind], name: str, file: str, rehash:
 def risk_folder() -> Path:
     from wavego.risk.artifact import load_risk_artifact
 
-    folder = scratch() / "risk"
+    folder = scratch(keep=True) / "risk"
     shutil.copytree(ROOT / "checkpoints" / "risk", folder)
     load_risk_artifact(folder)
     return folder

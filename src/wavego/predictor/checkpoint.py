@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,7 +29,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch import nn
 
-from wavego import _atomic, paths
+from wavego import _atomic, _json, paths
 from wavego._atomic import sha256_file
 from wavego.errors import WaveGoError
 from wavego.predictor.config import TrainConfig
@@ -102,6 +102,28 @@ def weights_problem(state: Mapping[str, torch.Tensor],
     return None
 
 
+def fit_problem(build: Callable[[], nn.Module],
+                state: Mapping[str, torch.Tensor]) -> str | None:
+    """Why the model ``build()`` makes cannot take the tensors ``state``, before a byte of it
+    is allocated: it is built on torch's meta device (shapes only, no memory, no random draws)
+    and its tensors compared by name and shape. A config that asks for a model of any size
+    the weights do not have is refused here, not by an allocation of 50 GB. None: it fits."""
+    try:
+        with torch.device("meta"):
+            ghost = build()
+    except (RuntimeError, ValueError, TypeError, OverflowError) as err:
+        return f"the config's model cannot be built: {err}"
+    want = ghost.state_dict()
+    if set(state) != set(want):
+        return (f"weights do not fit the config: missing {sorted(set(want) - set(state))[:3]}, "
+                f"unexpected {sorted(set(state) - set(want))[:3]}")
+    for name, tensor in state.items():
+        if tuple(tensor.shape) != tuple(want[name].shape):
+            return (f"tensor {name!r} has shape {tuple(tensor.shape)}, the config's model "
+                    f"wants {tuple(want[name].shape)}: the weights do not fit the config")
+    return None
+
+
 def load_weights(path: Path, model: nn.Module, state: Mapping[str, torch.Tensor]) -> None:
     """Load ``state`` (read from the weights file ``path``) into ``model``: `CheckpointError`
     naming the tensor on a shape mismatch or a non-finite value (`weights_problem`), and
@@ -169,8 +191,8 @@ def read_manifest(folder: Path) -> dict[str, Any]:
     if not path.is_file():
         raise CheckpointError(folder, f"no {MANIFEST}: not a predictor checkpoint folder")
     try:
-        manifest: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        manifest: dict[str, Any] = _json.loads(path.read_bytes())
+    except _json.JsonError as err:  # not UTF-8, malformed, too deep, a huge integer
         raise CheckpointError(path, f"malformed manifest JSON: {err}") from None
     if not isinstance(manifest, dict):
         raise CheckpointError(path, f"the manifest is a JSON {type(manifest).__name__}, "
@@ -181,6 +203,8 @@ def read_manifest(folder: Path) -> dict[str, Any]:
     files = manifest.get("files")
     if not isinstance(files, dict) or set(files) != {WEIGHTS, CONFIG}:
         raise CheckpointError(path, f"'files' must hash exactly {WEIGHTS} and {CONFIG}")
+    if not all(isinstance(v, str) for v in files.values()):
+        raise CheckpointError(path, "'files' must map each file to its sha256 as a string")
     return manifest
 
 
@@ -207,6 +231,9 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
             raise
         raise CheckpointError(cfg_path, f"not a valid training config: {err}") from None
     state = read_safetensors(p / WEIGHTS, files[WEIGHTS])
+    problem = fit_problem(lambda: WorldActionModel(config.model), state)
+    if problem is not None:
+        raise CheckpointError(p / WEIGHTS, problem)
     model = WorldActionModel(config.model)
     load_weights(p / WEIGHTS, model, state)
     model.eval()

@@ -21,8 +21,10 @@ what every shard stores already:
 * ``HOMING`` — the next route node is the goal and the goal is still more than
   ``homing_min`` away (truth, the displacement label): the last metre, where the robot must
   drive home. Measured on the calib split before this tag (docs/predictor.md): 3 % of the
-  anchors, outnumbered 4 : 1 by the stationary terminal phase that shares their "next node is
-  the goal" input, and the model drove them at 0.18–0.29 m/s against the expert's 0.30–0.91.
+  anchors, outnumbered 5 : 1 by the stationary terminal phase that shares their "next node is
+  the goal" input, and the model drove them at 0.16–0.29 m/s against the expert's 0.30–0.91.
+  With the tag at weight 8: 0.21–0.34 m/s, and no closed-loop gain — what is missing is
+  states at rest short of the goal, not weight on the ones there are.
 """
 
 from __future__ import annotations

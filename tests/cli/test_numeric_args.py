@@ -78,3 +78,23 @@ def test_the_library_refuses_n_boot_before_opening_the_run_folder(
     with pytest.raises(ConfigError) as info:
         harness.evaluate("oracle", [], tmp_path / "out", n_boot=0)
     assert info.value.field == "n_boot" and info.value.value == 0
+
+
+def test_run_warns_that_a_selector_without_a_budget_ignores_delta(
+        no_work: None, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(Reached):
+        run_cli.main(["--delta", "0.1", "--selector", "fixed8", "--out", str(tmp_path / "o")])
+    assert "--delta 0.1 is ignored" in capsys.readouterr().err
+    with pytest.raises(Reached):
+        run_cli.main(["--delta", "0.1", "--selector", "risk", "--out", str(tmp_path / "o")])
+    assert "ignored" not in capsys.readouterr().err
+
+
+def test_a_missing_episodes_file_is_a_typed_error(tmp_path: Path) -> None:
+    from wavego.errors import EpisodeFileError
+    from wavego.sim.episodes import read_episodes
+
+    for path in (tmp_path / "nope.jsonl", tmp_path):
+        with pytest.raises(EpisodeFileError, match="<file>") as info:
+            read_episodes(path)
+        assert info.value.path == str(path)

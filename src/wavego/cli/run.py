@@ -151,6 +151,9 @@ def main(argv: Sequence[str]) -> int:
         # (the risk selector checks it only when an episode builds it, after its audit.jsonl
         # was created)
         p.error(f"--delta is a risk budget and must lie in [0, 1], got {args.delta}")
+    if args.delta is not None and args.selector != "risk":
+        print(f"warning: --delta {args.delta} is ignored: only --selector risk has a risk "
+              f"budget (this run uses {args.selector})", file=sys.stderr)
     last = args.episode + args.n
     if args.episodes is None:
         check_suite_range(args.suite, args.episode, args.n)

@@ -346,7 +346,11 @@ def write_episodes(path: str | os.PathLike[str], specs: Iterable[EpisodeSpec]) -
 def read_episodes(path: str | os.PathLike[str]) -> list[EpisodeSpec]:
     """Read a JSONL episode file; any defect raises EpisodeFileError with line and field."""
     out = []
-    with open(path, "rb") as f:
+    try:
+        f = open(path, "rb")  # noqa: SIM115 - closed by the with below
+    except OSError as e:  # missing, a folder, unreadable: a bad input, not a traceback
+        raise EpisodeFileError(str(path), 0, "<file>", e.strerror or type(e).__name__) from None
+    with f:
         for line_no, raw in enumerate(f, start=1):
             try:
                 line = raw.decode("utf-8")

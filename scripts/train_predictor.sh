@@ -29,10 +29,11 @@ wavego train --config configs/predictor_route_dagger.json \
   --out runs/predictor/route_dagger1 --threads "$T" --no-progress
 python -m wavego.predictor.offline --ckpt runs/predictor/route_dagger1 \
   --data data/route_calib --all --json runs/predictor/route_dagger1/offline.json
-# the shipped stage is chosen in closed loop on the calib split (docs/predictor.md): on this
-# chain's first run route_v1 beat route_dagger1 there (20 % against 10 % of 20 episodes)
+# the shipped stage is chosen in closed loop on the calib split (docs/predictor.md): on the
+# chain run at 015ad52 route_dagger1 beat route_v1 there (23 against 20 of the first 30 calib
+# episodes; the previously shipped model 21); on an earlier chain route_v1 had won (4 vs 2 of 20)
 if [ "${SHIP:-0}" = "1" ]; then
-  S=${SHIP_STAGE:-route_v1}
+  S=${SHIP_STAGE:-route_dagger1}
   mkdir -p checkpoints/predictor
   cp runs/predictor/"$S"/{config.json,manifest.json,model.safetensors,curves.png} \
     checkpoints/predictor/

@@ -64,3 +64,25 @@ def test_each_claim_states_its_tests_and_their_holm_adjusted_p(tmp_path: Path) -
     assert "4 paired test(s), a conjunction: largest Holm-adjusted p = " in text
     assert "no paired test" in text
     assert Claim(9, "x", "holds", "", 2, 0.01).significant is True
+
+
+def test_the_ceiling_row_and_replans_per_minute(tmp_path: Path) -> None:
+    from wavego.eval.metrics import aggregate
+    from wavego.eval.reproduce import plan
+
+    rows = {(s, "wavego"): _rows(s, "wavego", 5, 1, 20, 0.1) for s in ("id", "scene_ood")}
+    rows[("id", "oracle")] = _rows("id", "oracle", 6, 0, 10, 0.1)
+    res = Results(rows=rows, not_run={}, settling=[], cancellation=[],
+                  cancellation_summary=[], long_episode=None, calibration=None,
+                  sizes={"episodes": 6, "probes": 0, "goals": 1}, n_boot=20)
+    text = write_report(res, tmp_path).read_text()
+    ceiling = [ln for ln in text.splitlines() if ln.startswith("| *ceiling:")]
+    assert len(ceiling) == 1 and "100.0" in ceiling[0]  # id SR of the reference predictor
+    # the claims never compare against it: claim 1 still names only the compared methods
+    assert "oracle" not in text.split("## The claims of BENCHMARK.md")[1].split("## Figures")[0]
+    # 20 replans in 30 simulated seconds per episode: 40 per minute; 20 per 5 m: 400 / 100 m
+    agg = aggregate(rows[("id", "wavego")])
+    assert agg["replans_min"] == 40.0 and agg["replans_100m"] == 400.0
+    assert "Replans/min" in text
+    assert [r for r in plan() if r[1] == "oracle"] == [
+        ("id", "oracle"), ("scene_ood", "oracle"), ("dynamic_ood", "oracle")]

@@ -6,7 +6,10 @@ audit log into one JSON-ready row. Over episodes, `aggregate` computes:
 
 - SR and SPL (eq:spl) in percent; failed episodes count 0 in both;
 - collisions per 100 m = 100 · ΣC_i / Σl_i over all episodes, failed ones included;
-- replans per 100 m = 100 · Σ(predictor calls, discarded ones too) / Σl_i;
+- replans per 100 m = 100 · Σ(predictor calls, discarded ones too) / Σl_i, and per minute
+  of simulated time = 60 · Σ(predictor calls) / Σ(simulated seconds): a robot that barely
+  moves has a huge rate per 100 m, not per minute, so the pair tells "replans often" from
+  "does not travel";
 - command variation (eq:command-variation): the mean over episodes of the per-episode mean
   second difference of the drive command, sampled every Δt = one command step (0.1 s) from
   the published commands (zero-order hold; a stop or non-drive command is a zero drive),
@@ -150,6 +153,7 @@ def aggregate(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "spl": 100.0 * sum(float(r["spl"]) for r in rows) / n,
         "coll_100m": _ratio(sum(int(r["collisions"]) for r in rows), dist, 100.0),
         "replans_100m": _ratio(sum(int(r["replans"]) for r in rows), dist, 100.0),
+        "replans_min": _ratio(sum(int(r["replans"]) for r in rows), sim, 60.0),
         "cmd_variation": float(np.mean(cvs)) if cvs else None,
         "reaction_p95": p95(lat), "reaction_events": sum(int(r["reaction_events"]) for r in rows),
         "reaction_unanswered": sum(int(r["reaction_unanswered"]) for r in rows),
@@ -163,8 +167,8 @@ def aggregate(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     }
 
 
-METRIC_KEYS: tuple[str, ...] = ("sr", "spl", "coll_100m", "replans_100m", "cmd_variation",
-                                "reaction_p95", "completion_time")
+METRIC_KEYS: tuple[str, ...] = ("sr", "spl", "coll_100m", "replans_100m", "replans_min",
+                                "cmd_variation", "reaction_p95", "completion_time")
 
 
 def metric_of(rows: Sequence[Mapping[str, Any]], key: str) -> float | None:

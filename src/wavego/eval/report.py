@@ -51,6 +51,8 @@ class Results:
     seed: int = 0
 
 
+CEILING = "oracle"  # the privileged reference predictor: a ceiling row, never in a claim
+
 def _fmt(v: Any, nd: int = 1) -> str:
     if v is None:
         return "n/a"
@@ -115,12 +117,20 @@ def main_table(t: _Table) -> tuple[list[str], list[list[str]]]:
             coll = "—"
         body.append([METHODS[m].label, t.cell("id", m, "sr"), t.cell("id", m, "spl"),
                      t.cell("scene_ood", m, "sr"), t.cell("dynamic_ood", m, "sr"), coll])
+    if any(t.has(s, CEILING) for s in EVAL_SUITES):  # the executor's ceiling, not a method
+        pooled = t.pooled(CEILING)
+        coll = _fmt(aggregate(pooled)["coll_100m"]) if pooled else "—"
+        body.append([f"*ceiling: {METHODS[CEILING].label} (same executor; not compared)*",
+                     t.cell("id", CEILING, "sr"), t.cell("id", CEILING, "spl"),
+                     t.cell("scene_ood", CEILING, "sr"), t.cell("dynamic_ood", CEILING, "sr"),
+                     coll])
     return head, body
 
 
 ABL_KEYS: tuple[tuple[str, str, int], ...] = (
     ("SR", "sr", 1), ("Coll./100 m", "coll_100m", 1), ("Cmd. variation", "cmd_variation", 3),
-    ("Replans/100 m", "replans_100m", 1), ("Reaction p95 (s)", "reaction_p95", 2))
+    ("Replans/100 m", "replans_100m", 1), ("Replans/min", "replans_min", 1),
+    ("Reaction p95 (s)", "reaction_p95", 2))
 
 
 def ablation_table(t: _Table) -> tuple[list[str], list[list[str]]]:

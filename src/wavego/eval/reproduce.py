@@ -31,7 +31,7 @@ from wavego.assembly import ABLATIONS, EVAL_SUITES, MAIN_METHODS, method_config
 from wavego.errors import ConfigError
 from wavego.eval.harness import PreparedRun, finish, prepare, run_prepared
 from wavego.eval.long_episode import make_legs, run_long_episode
-from wavego.eval.report import Results, write_report
+from wavego.eval.report import CEILING, Results, write_report
 from wavego.eval.runs import StaleRunError, git_commit, read_run_json
 from wavego.eval.stopping import cancellation_probes, settling_trials, summarize_cancellation
 from wavego.sim.episodes import SUITE_SIZE, EpisodeSpec, make_suite, read_episodes
@@ -68,9 +68,12 @@ def load_suite(suite: str, n: int, root: str | Path = ".") -> tuple[list[Episode
 
 
 def plan() -> list[tuple[str, str]]:
-    """(suite, method) of every run, main results first."""
+    """(suite, method) of every run, main results first, then the ablations, then the
+    privileged reference predictor on every suite (`CEILING`: the executor's ceiling row of
+    the main table, never a compared method)."""
     runs = [(s, m) for s in EVAL_SUITES for m in MAIN_METHODS]
     runs += [("id", m) for _, m in ABLATIONS if ("id", m) not in runs]
+    runs += [(s, CEILING) for s in EVAL_SUITES]
     return runs
 
 

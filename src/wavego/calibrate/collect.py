@@ -74,7 +74,7 @@ class RiskCollectConfig(ShardPlan):
         return {"format": FORMAT, "split": self.split, "episodes": self.episodes,
                 "seed": self.seed, "episodes_per_shard": self.episodes_per_shard,
                 "checkpoint": r.checkpoint, "predictor_id": _predictor_id(r.checkpoint),
-                "goal_head": r.goal_head, "env_seed": r.env_seed,
+                "goal_head": r.goal_head, "env_seed": r.env_seed, "setting": r.setting.value,
                 "failure": r.failure.to_dict(), "cues": r.cues.__dict__}
 
     def digest(self) -> str:

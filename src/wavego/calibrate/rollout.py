@@ -11,11 +11,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from wavego import paths
-from wavego.assembly import RunConfig, make_predictor
+from wavego.assembly import RunConfig, Setting, make_predictor, make_reasoner, make_route
 from wavego.eval.closed_loop import done_action
 from wavego.executor import FixedK, Runtime, RuntimeConfig
 from wavego.executor.audit import ExecutionRecord
-from wavego.reasoner import BuiltinReasoner, initial_task_state
+from wavego.reasoner import initial_task_state
 from wavego.risk.cues import SCALAR_CUES, STEP_CUES, CueConfig, Cues, CueTracker
 from wavego.risk.labels import FailureConfig, GoalCost, Timeline, prefix_outcome
 from wavego.sim.env import ImageNavEnv
@@ -45,11 +45,14 @@ class RecordingRisk:
 
 @dataclass(frozen=True)
 class RolloutConfig:
-    """What the collection runs: the predictor checkpoint, its goal head, the env seed."""
+    """What the collection runs: the predictor checkpoint, its goal head, the env seed, and
+    the benchmark setting (route memory by default, as every run: a route-trained predictor
+    given no next node never leaves `explore`, and its labels would all be stalls)."""
 
     checkpoint: str = paths.PREDICTOR
     goal_head: str | None = paths.GOAL_HEAD
     env_seed: int = 0
+    setting: Setting = Setting.ROUTE
     failure: FailureConfig = field(default_factory=FailureConfig)
     cues: CueConfig = field(default_factory=CueConfig)
 
@@ -80,12 +83,14 @@ def rollout(episode: EpisodeSpec, cfg: RolloutConfig) -> EpisodeRecords:
         raise RuntimeError("env.reset() built no world")
     plant = SimPlant(world, warmup=False)
     run = RunConfig(predictor="learned", selector="fixed16", interruption=False,
-                    checkpoint=cfg.checkpoint, goal_head=cfg.goal_head)
+                    checkpoint=cfg.checkpoint, goal_head=cfg.goal_head, setting=cfg.setting)
     recorder = RecordingRisk(cfg.cues)
+    route = make_route(run, episode, world)  # the runner's own set-up (closed_loop)
+    start = initial_task_state(episode.terminal_mode,
+                               route.start_node() if route is not None else None)
     runtime = Runtime(predictor=make_predictor(run, world, episode), risk=recorder,
                       selector=FixedK(HORIZON), goal_image=first["goal_rgb"],
-                      task_state=initial_task_state(episode.terminal_mode),
-                      reasoner=BuiltinReasoner(),
+                      task_state=start, reasoner=make_reasoner(run, route),
                       config=RuntimeConfig(interruption=False,
                                            terminal_mode=episode.terminal_mode),
                       audit=_NullAudit())

@@ -23,6 +23,7 @@ import hashlib
 import json
 import os
 import shutil
+import sys
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -36,6 +37,9 @@ from hypothesis import strategies as st
 from wavego.errors import WaveGoError
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tests" / "eval"))  # the run-folder tests' valid ledger row
+from ledger_rows import row as ledger_row  # noqa: E402
+
 EXAMPLES = int(os.environ.get("WAVEGO_FUZZ_EXAMPLES", "50"))
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
                 report_multiple_bugs=False,
@@ -182,21 +186,7 @@ def test_episodes_file(data: bytes) -> None:
 
 # ------------------------------------------------------------------ results ledger
 
-def _ledger_row(i: int) -> dict[str, Any]:
-    """A valid ledger row (as tests/eval/ledger_rows.py makes them)."""
-    return {
-        "version": 1, "episode_id": f"id-{i:04d}", "suite": "id", "method": "oracle",
-        "predictor": "reference", "selector": "risk", "interruption": True, "success": True,
-        "spl": 0.8, "path_length": 6.25, "l_star": 5.0, "collisions": 0,
-        "completion_time": 14.2, "timed_out": False, "deadlock": False, "head_strikes": 0,
-        "final_goal_distance": 0.3, "transitions_dispatched": 2, "transitions_failed": 0,
-        "transitions_rejected": 1, "replans": 12, "selection_rounds": 11,
-        "k_selected": {"16": 9, "8": 2}, "cmd_variation": 0.04, "cmd_samples": 140,
-        "latencies": [0.12, 0.3], "reaction_events": 3, "reaction_unanswered": 1,
-        "sim_s": 14.2, "wall_s": 3.5}
-
-
-LEDGER_VALID, LEDGER = jsonl([_ledger_row(i) for i in range(3)])
+LEDGER_VALID, LEDGER = jsonl([ledger_row(i) for i in range(3)])
 
 
 @FUZZ

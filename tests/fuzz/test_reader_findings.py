@@ -5,7 +5,9 @@ ValueError, UnicodeDecodeError, AttributeError, TypeError, OverflowError)."""
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import importlib
 import json
 import shutil
 from collections.abc import Callable
@@ -69,36 +71,22 @@ def _folder(tmp: Path, name: str, file: str, data: bytes, rehash: bool) -> Path:
     return folder
 
 
-def _goal_head(file: str, rehash: bool = False) -> Callable[[Path, bytes], None]:
-    def load(tmp: Path, data: bytes) -> None:
-        from wavego.predictor.goal_head import load as load_goal_head
+def _loader(name: str, target: str, file: str, rehash: bool = False
+            ) -> Callable[[Path, bytes], None]:
+    """Load a copy of ``checkpoints/<name>`` whose ``file`` holds the data, with ``target``
+    (module.function, imported on use) — the manifest rehashed first when ``rehash``."""
+    module, attr = target.rsplit(".", 1)
 
-        load_goal_head(_folder(tmp, "goal_head", file, data, rehash))
+    def load(tmp: Path, data: bytes) -> None:
+        getattr(importlib.import_module(module), attr)(_folder(tmp, name, file, data, rehash))
     return load
 
 
-def _baseline(file: str, rehash: bool = False) -> Callable[[Path, bytes], None]:
-    def load(tmp: Path, data: bytes) -> None:
-        from wavego.baselines.checkpoint import load_baseline
-
-        load_baseline(_folder(tmp, "nwm_cem", file, data, rehash))
-    return load
-
-
-def _predictor(file: str, rehash: bool = False) -> Callable[[Path, bytes], None]:
-    def load(tmp: Path, data: bytes) -> None:
-        from wavego.predictor.checkpoint import load_checkpoint
-
-        load_checkpoint(_folder(tmp, "predictor", file, data, rehash))
-    return load
-
-
-def _risk(file: str, rehash: bool = False) -> Callable[[Path, bytes], None]:
-    def load(tmp: Path, data: bytes) -> None:
-        from wavego.risk.artifact import load_risk_artifact
-
-        load_risk_artifact(_folder(tmp, "risk", file, data, rehash))
-    return load
+_goal_head = functools.partial(_loader, "goal_head", "wavego.predictor.goal_head.load")
+_baseline = functools.partial(_loader, "nwm_cem", "wavego.baselines.checkpoint.load_baseline")
+_predictor = functools.partial(_loader, "predictor",
+                               "wavego.predictor.checkpoint.load_checkpoint")
+_risk = functools.partial(_loader, "risk", "wavego.risk.artifact.load_risk_artifact")
 
 
 READERS: dict[str, Callable[[Path, bytes], None]] = {
@@ -121,14 +109,15 @@ def test_every_reader_gives_a_typed_error(tmp_path: Path, reader: str, kind: str
 
 
 def test_a_ledger_number_of_400_digits_in_a_list_is_a_typed_error() -> None:
-    from test_fuzz_readers import _ledger_row
+    import test_fuzz_readers  # noqa: F401 - puts tests/eval (ledger_rows) on the path
+    from ledger_rows import row as ledger_row
 
     from wavego.errors import InvalidValue
     from wavego.eval.ledger import LedgerRow
 
-    LedgerRow.from_dict(_ledger_row(0))
+    LedgerRow.from_dict(ledger_row(0))
     with pytest.raises(InvalidValue) as info:  # (math.isfinite raised OverflowError on it)
-        LedgerRow.from_dict({**_ledger_row(0), "latencies": [10**400]})
+        LedgerRow.from_dict({**ledger_row(0), "latencies": [10**400]})
     assert info.value.field == "latencies[0]"
 
 

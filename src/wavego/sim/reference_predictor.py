@@ -288,8 +288,9 @@ class ReferencePredictor:
                 pose = _advance((x, y, yaw), nvel, dt)
                 if not self._free(pose, mode, exact):
                     continue
-                if cfg.yield_to_movers and self._meets_mover(pose[0], pose[1], t1):
-                    if close and self._makes_way((x, y, yaw), pose, close, t1):
+                met = self._movers_in_reach(pose[0], pose[1], t1) if cfg.yield_to_movers else []
+                if met:
+                    if close and self._makes_way((x, y, yaw), pose, close, len(met)):
                         step = (nvel, pose)
                         break
                     if not close:
@@ -352,9 +353,6 @@ class ReferencePredictor:
         oracle = self._exact if exact else self._oracle
         return not oracle.pose_hits(pose, mode, 0.0)
 
-    def _meets_mover(self, x: float, y: float, t: float) -> bool:
-        return bool(self._movers_in_reach(x, y, t))
-
     def _movers_in_reach(self, x: float, y: float, t: float
                          ) -> list[tuple[float, float, float]]:
         """(x, y, radius) at ``t`` (expected) of the movers that (x, y) would meet."""
@@ -367,13 +365,14 @@ class ReferencePredictor:
         return out
 
     def _makes_way(self, here: tuple[float, float, float], pose: tuple[float, float, float],
-                   close: list[tuple[float, float, float]], t: float) -> bool:
+                   close: list[tuple[float, float, float]], met: int) -> bool:
         """Does the step ``here`` → ``pose`` (a move) keep or widen the gap to every mover in reach
-        (``close``: x, y, radius), clear of their swing, and meet no other? A robot standing
+        (``close``: x, y, radius), clear of their swing, and meet no other (``met``: how
+        many movers ``pose`` is in reach of)? A robot standing
         where a mover holds for it (on its path, or at a corner it must pass both ways)
         otherwise waits for a mover that waits for it (scene_ood-0022, -0040, -0065 timed
         out so)."""
-        if len(self._movers_in_reach(pose[0], pose[1], t)) > len(close):
+        if met > len(close):
             return False
         if math.hypot(pose[0] - here[0], pose[1] - here[1]) < 1e-6 and abs(
                 _wrap(pose[2] - here[2])) < 1e-6:

@@ -84,6 +84,9 @@ VERB_LIST: tuple[Verb, ...] = (
          "every table, probe and claim of the paper into one report (--quick: ~2 min)"),
     Verb("faults", "wavego.cli.faults",
          "fault-injection matrix: unsafe dispatches, time to zero velocity, lost records"),
+    Verb("export onnx", "wavego.cli.export",
+         "the predictor's inference graph as ONNX, with the torch agreement check",
+         route="export"),
 )
 DEFAULT_ARGS = ("reproduce", "--quick")  # what a bare `wavego` runs: the main job
 

@@ -23,7 +23,9 @@ import torch
 from torch import Tensor, nn
 
 from wavego.predictor.batch import NODE_DIM, TASK_DIM
+from wavego.predictor.inference import context_arrays, run_torch
 from wavego.predictor.model import ModelInputs, WorldActionModel
+from wavego.predictor.synthetic import synthetic_context
 
 INPUT_NAMES: tuple[str, ...] = ModelInputs._fields
 OUTPUT_NAMES: tuple[str, ...] = ("latent", "act_mean", "act_log_std", "mode_logits", "cues",
@@ -106,3 +108,16 @@ class OnnxSession:
 
 def max_abs_diff(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray]) -> float:
     return max(float(np.abs(a[k].astype(np.float64) - b[k]).max()) for k in OUTPUT_NAMES)
+
+
+def agreement(model: WorldActionModel, session: OnnxSession, rng: np.random.Generator,
+              n: int = 4) -> float:
+    """max |onnxruntime - torch| over the raw outputs of ``n`` synthetic contexts drawn from
+    ``rng`` (history and past-action lengths 1…n, with and without language)."""
+    worst = 0.0
+    for k in range(n):
+        ctx = synthetic_context(rng, n_hist=k + 1, n_past=k,
+                                language="go to the red panel" if k % 2 else None)
+        arrays = context_arrays(ctx, model.cfg)
+        worst = max(worst, max_abs_diff(run_torch(model, arrays), session.run(arrays)))
+    return worst

@@ -5,7 +5,10 @@ The public API, loaded lazily (PEP 562): ``import wavego`` imports nothing else,
 and must run on a robot computer with numpy alone (docs/executor.md), and every ``import
 wavego.<anything>`` runs this file first — so an eager import of the simulator here would make
 MuJoCo and Gymnasium a dependency of the executor. The simulator (`wavego.sim`) registers the
-Gymnasium env `wavego/ImageNav-v0` when it is imported (``wavego.ENV_ID`` does that too).
+Gymnasium envs `wavego/ImageNav-v0` and `wavego/ImageNavFlat-v0` when it is imported
+(``wavego.ENV_ID`` does that too); with Gymnasium already loaded, ``import wavego`` imports
+`wavego.sim` for that (Gymnasium and nothing more: MuJoCo loads on ``gymnasium.make``), so
+``gymnasium.make("wavego:wavego/ImageNav-v0")`` works in a fresh interpreter.
 
 `_EXPORTS` is the runtime table (module -> public names); the ``TYPE_CHECKING`` block gives
 type checkers the same names, and tests/test_public_api.py checks that the two and
@@ -15,6 +18,7 @@ type checkers the same names, and tests/test_public_api.py checks that the two a
 from __future__ import annotations
 
 import importlib
+import sys
 from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
@@ -36,7 +40,7 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     "wavego.robot_spec": (
         "DEFAULT_ROBOT", "MODES", "Mode", "ModeLimits", "RobotSpec", "Transition",
     ),
-    "wavego.sim": ("ENV_ID",),
+    "wavego.sim": ("ENV_ID", "FLAT_ENV_ID"),
     "wavego.sim.config": ("SimConfig",),
     "wavego.sim.env": ("ImageNavEnv",),
     "wavego.sim.episodes": (
@@ -103,7 +107,7 @@ if TYPE_CHECKING:
         RobotSpec,
         Transition,
     )
-    from wavego.sim import ENV_ID
+    from wavego.sim import ENV_ID, FLAT_ENV_ID
     from wavego.sim.config import SimConfig
     from wavego.sim.env import ImageNavEnv
     from wavego.sim.episodes import (
@@ -134,6 +138,10 @@ if TYPE_CHECKING:
     )
 
 
+if "gymnasium" in sys.modules:  # a Gymnasium user: register the envs (no MuJoCo yet)
+    importlib.import_module("wavego.sim")
+
+
 def __getattr__(name: str) -> Any:
     """Import the module that provides ``name`` on first access, then cache the value here."""
     module = _MODULE_OF.get(name)
@@ -151,6 +159,7 @@ def __dir__() -> list[str]:
 __all__ = [
     "DEFAULT_ROBOT",
     "ENV_ID",
+    "FLAT_ENV_ID",
     "HORIZON",
     "MODES",
     "SUITES",

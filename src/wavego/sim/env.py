@@ -11,6 +11,12 @@ agent sees latency exactly as configured. ``env.unwrapped.world`` is the privile
 the evaluator and the expert; an agent must not read it.
 
 Reward: 1 on a successful done, else 0 (the benchmark scores episodes with `EpisodeMetrics`).
+
+Every observation Box is bounded: images, depth and LiDAR by the sensors' ranges; the stamps
+and the time by the longest episode (`TIME_BOUND_S`); proprioception by the robot: roll and
+pitch in [-pi, pi], body height in (0, 2 x the tallest mode height], each velocity within
+`SPEED_BOUND_FACTOR` x the largest command limit of its channel (a reading outside, which only
+a physics blow-up produces, is clipped to the bound).
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ from gymnasium import spaces
 from wavego.errors import InvalidAction, InvalidValue, ResetNeeded
 from wavego.robot_spec import MODES, Mode
 from wavego.sim.config import SimConfig
+from wavego.sim.episode_limits import TIMEOUT_LIMIT_S
 from wavego.sim.episodes import EpisodeSpec, make_suite
 from wavego.sim.groundtruth import EpisodeMetrics, spl_term
 from wavego.sim.scene import FAMILIES, generate_scene
@@ -34,6 +41,8 @@ from wavego.types import PROPRIO_FIELDS, Proprio
 
 MODE_EVENTS: tuple[Mode | None, ...] = (None, *MODES)
 ODOMETRY_STREAM = 0x0D0  # key of the odometry generator, derived from the world's seed
+SPEED_BOUND_FACTOR = 4.0  # proprio velocity bound: this x the largest command limit
+TIME_BOUND_S = TIMEOUT_LIMIT_S + 1.0  # the sensor warm-up and the last step fit in the 1 s
 
 
 def _drive_box(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -46,6 +55,17 @@ def _drive_box(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray]:
 def _height_box(cfg: SimConfig) -> tuple[float, float]:
     lims = cfg.controller.robot.limits.values()
     return min(lim.height[0] for lim in lims), max(lim.height[1] for lim in lims)
+
+
+def proprio_box(cfg: SimConfig) -> spaces.Box:
+    """Bounds of the proprio vector, in `PROPRIO_FIELDS` order (vx vy wz body_height roll
+    pitch), derived from the robot's limits."""
+    lo, hi = _drive_box(cfg)
+    speed = SPEED_BOUND_FACTOR * np.maximum(np.abs(lo), np.abs(hi))
+    tallest = 2.0 * _height_box(cfg)[1]
+    low = np.array([*(-speed), 0.0, -math.pi, -math.pi], np.float32)
+    high = np.array([*speed, tallest, math.pi, math.pi], np.float32)
+    return spaces.Box(low, high, (len(PROPRIO_FIELDS),), np.float32)
 
 
 class ImageNavEnv(gym.Env[dict[str, Any], dict[str, Any]]):
@@ -64,16 +84,18 @@ class ImageNavEnv(gym.Env[dict[str, Any], dict[str, Any]]):
         sc = self.cfg.sensors
         h, w = sc.camera_height, sc.camera_width
         image = spaces.Box(0, 255, (h, w, 3), np.uint8)
+        pbox = proprio_box(self.cfg)
+        self._proprio_low, self._proprio_high = pbox.low, pbox.high
         self.observation_space = spaces.Dict({
             "rgb": image,
             "depth": spaces.Box(0.0, sc.camera_max_depth, (h, w), np.float32),
             "lidar": spaces.Box(0.0, sc.lidar_max_range, (sc.lidar_beams,), np.float32),
             "goal_rgb": image,
-            "proprio": spaces.Box(-np.inf, np.inf, (len(PROPRIO_FIELDS),), np.float32),
+            "proprio": pbox,
             "mode": spaces.Discrete(len(MODES)),
             "transition": spaces.Discrete(2),
-            "stamps": spaces.Box(0.0, np.inf, (3,), np.float64),  # rgbd, lidar, proprio
-            "time": spaces.Box(0.0, np.inf, (1,), np.float64),
+            "stamps": spaces.Box(0.0, TIME_BOUND_S, (3,), np.float64),  # rgbd, lidar, proprio
+            "time": spaces.Box(0.0, TIME_BOUND_S, (1,), np.float64),
         })
         lo, hi = _drive_box(self.cfg)
         hlo, hhi = _height_box(self.cfg)
@@ -242,7 +264,7 @@ class ImageNavEnv(gym.Env[dict[str, Any], dict[str, Any]]):
             # copies: a reading stays current over several steps, and users keep what we return
             "rgb": rgbd.payload[0].copy(), "depth": rgbd.payload[1].copy(),
             "lidar": lidar.payload.copy(), "goal_rgb": self._goal_rgb.copy(),
-            "proprio": p.vector(),
+            "proprio": np.clip(p.vector(), self._proprio_low, self._proprio_high),
             "mode": p.mode.index, "transition": int(p.transition_active),
             "stamps": np.array([rgbd.stamp, lidar.stamp, prop.stamp], np.float64),
             "time": np.array([self._world().time], np.float64),

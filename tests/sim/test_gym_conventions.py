@@ -55,7 +55,7 @@ def test_registration_loads_gymnasium_only() -> None:
 
 
 def test_time_limit_is_finite_and_never_binds_before_the_episode_timeout() -> None:
-    assert wavego.sim.COMMAND_S == SimConfig().command_s
+    assert SimConfig().command_s == wavego.sim.COMMAND_S
     spec = gym.spec(wavego.sim.ENV_ID)
     assert spec.max_episode_steps == wavego.sim.MAX_EPISODE_STEPS
     assert math.isfinite(spec.max_episode_steps)

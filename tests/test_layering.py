@@ -18,7 +18,8 @@ The layers, lowest first — why each sits where it does:
   model on the simulator's ground truth);
 * assembly: names → configured objects, so it sees every package it builds from;
 * eval, faults: run what the assembly builds (the runner and benchmark; the fault matrix);
-* calibrate: the risk-artifact pipeline, whose threshold sweep runs the closed-loop runner;
+* calibrate, ecosystem: the risk-artifact pipeline, whose threshold sweep runs the closed-loop
+  runner; the bridges to other tools (hub, LeRobot, video, rerun), which read run folders;
 * cli: the verbs; the package root (`wavego/__init__.py`, the lazy public API) above all.
 """
 
@@ -46,7 +47,7 @@ LAYERS: tuple[frozenset[str], ...] = tuple(frozenset(g) for g in (
     {"baselines", "risk"},
     {"assembly"},
     {"eval", "faults"},
-    {"calibrate"},
+    {"calibrate", "ecosystem"},
     {"cli"},
     {ROOT},
 ))

@@ -102,3 +102,15 @@ class RouteRecordingFailed(WaveGoError, RuntimeError):
         self.episode_id = episode_id
         self.reason = reason
         super().__init__(f"episode {episode_id}: no route recorded: {reason}")
+
+
+class DependencyNotInstalled(WaveGoError, ImportError):
+    """An optional dependency a command needs is missing; the message names the extra."""
+
+    exit_code: ClassVar[int] = 2  # install it and run again
+
+    def __init__(self, package: str, extra: str, purpose: str) -> None:
+        self.package = package
+        self.extra = extra
+        super().__init__(f"{purpose} needs the '{package}' package: "
+                         f"pip install 'wavego[{extra}]' (or pip install {package})")

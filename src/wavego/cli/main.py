@@ -84,6 +84,8 @@ VERB_LIST: tuple[Verb, ...] = (
          "every table, probe and claim of the paper into one report (--quick: ~2 min)"),
     Verb("faults", "wavego.cli.faults",
          "fault-injection matrix: unsafe dispatches, time to zero velocity, lost records"),
+    Verb("replay", "wavego.cli.replay",
+         "re-draw a finished run (audit log + trajectory) as mp4 / rerun, no simulation"),
     Verb("export onnx", "wavego.cli.export",
          "the predictor's inference graph as ONNX, with the torch agreement check",
          route="export"),

@@ -2,6 +2,7 @@
 
     wavego run --suite id --episode 0 --predictor reference --selector risk --out runs/id-0
     wavego run --suite id --n 50 --predictor learned --selector fixed8 --out runs/learned
+    wavego run --suite id --episode 0 --predictor learned --video out/id-0.mp4 --rerun out/id-0.rrd
 
 With ``--n N`` it runs episodes ``--episode`` … ``--episode + N - 1`` into ``OUT/<id>/``
 and prints SR, SPL and collisions per 100 m over them (`wavego.eval.metrics.aggregate`, the
@@ -57,6 +58,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--setting", default="route", choices=[s.value for s in Setting],
                    help="route memory: a prior traversal gives the next subgoal (default); "
                    "image: the goal image alone")
+    p.add_argument("--video", type=Path, default=None,
+                   help="also write the episode as an mp4 (one episode; wavego[viz])")
+    p.add_argument("--rerun", type=Path, default=None,
+                   help="also write a rerun .rrd recording (one episode; wavego[viz])")
     return p
 
 
@@ -167,10 +172,23 @@ def main(argv: Sequence[str]) -> int:
     replaced = _replaced_note(args, outs)
     if replaced:
         print(replaced, file=sys.stderr, flush=True)
+    media = args.video is not None or args.rerun is not None
+    if media and args.n != 1:
+        p.error(f"--video and --rerun show one episode; got --n {args.n}")
     rows = []
     for episode, out in zip(episodes, outs, strict=True):
-        r = run_episode(episode, config, out)
+        recorder = None
+        if media:
+            from wavego.ecosystem.episode_media import Recorder
+
+            recorder = Recorder()
+        r = run_episode(episode, config, out, observer=recorder)
         _print_episode(r, out)
+        if recorder is not None:
+            from wavego.ecosystem.replay import write_media
+
+            for line in write_media(episode, recorder.frames, out, args.video, args.rerun):
+                print(line)
         note = reasoner_note(r, out)
         if note:
             print(note, file=sys.stderr, flush=True)

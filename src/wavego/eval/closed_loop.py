@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -44,7 +45,7 @@ from wavego.sim.env import ImageNavEnv
 from wavego.sim.episodes import EpisodeSpec
 from wavego.sim.plant import SimPlant
 from wavego.sim.world import World
-from wavego.types import Command, CommandKind, Subgoal
+from wavego.types import Command, CommandKind, Observation, Subgoal
 
 RESULT_VERSION = 1
 TRACE_EVERY = 10  # controller ticks between recorded poses of the driven trajectory
@@ -103,10 +104,16 @@ def runtime_config(config: RunConfig, episode: EpisodeSpec) -> RuntimeConfig:
                    terminal_mode=episode.terminal_mode)
 
 
+TickObserver = Callable[[World, Observation, Runtime], None]
+
+
 def run_episode(episode: EpisodeSpec, config: RunConfig, out_dir: str | Path,
-                sim_config: SimConfig | None = None) -> EpisodeResult:
+                sim_config: SimConfig | None = None,
+                observer: TickObserver | None = None) -> EpisodeResult:
     """Run one closed-loop episode; writes ``out_dir``/audit.jsonl, result.json and
-    trajectory.json (the driven x, y every `TRACE_EVERY` ticks, for top-down plots)."""
+    trajectory.json (the driven x, y every `TRACE_EVERY` ticks, for top-down plots).
+    ``observer(world, obs, runtime)`` is called after every controller tick (read only: the
+    episode video and rerun recorder, `wavego.ecosystem.episode_media`)."""
     t_wall = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -131,7 +138,7 @@ def run_episode(episode: EpisodeSpec, config: RunConfig, out_dir: str | Path,
                           config=rcfg, audit=klog)
         monitor = ReactionMonitor(world, config.invalidation)
         trace: list[tuple[float, float]] = [world.pose()[:2]]
-        done = _loop(env, world, plant, runtime, monitor, episode, trace)
+        done = _loop(env, world, plant, runtime, monitor, episode, trace, observer)
     world.tally.transitions_rejected = runtime.counters.transitions_rejected  # agent-reported
     metrics = env.metrics()
     latencies = [e.latency for e in monitor.events if e.latency is not None]
@@ -156,7 +163,7 @@ def run_episode(episode: EpisodeSpec, config: RunConfig, out_dir: str | Path,
 
 def _loop(env: ImageNavEnv, world: World, plant: SimPlant, runtime: Runtime,
           monitor: ReactionMonitor, episode: EpisodeSpec,
-          trace: list[tuple[float, float]]) -> bool:
+          trace: list[tuple[float, float]], observer: TickObserver | None = None) -> bool:
     """Controller ticks until done or timeout; returns whether done was declared. Appends the
     driven x, y to ``trace`` every `TRACE_EVERY` ticks."""
     cmd: Command | None = None
@@ -166,6 +173,8 @@ def _loop(env: ImageNavEnv, world: World, plant: SimPlant, runtime: Runtime,
         monitor.observed(obs, cmd, runtime.pending())
         cmd = runtime.tick(obs)
         monitor.published(cmd)
+        if observer is not None:
+            observer(world, obs, runtime)
         if runtime.counters.ticks % TRACE_EVERY == 0:
             trace.append(world.pose()[:2])
         if runtime.task_state.subgoal is Subgoal.DONE and cmd.kind is CommandKind.STOP:

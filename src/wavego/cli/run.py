@@ -182,7 +182,8 @@ def main(argv: Sequence[str]) -> int:
             from wavego.ecosystem.episode_media import Recorder
 
             recorder = Recorder()
-        r = run_episode(episode, config, out, observer=recorder)
+        r = (run_episode(episode, config, out) if recorder is None
+             else run_episode(episode, config, out, observer=recorder))
         _print_episode(r, out)
         if recorder is not None:
             from wavego.ecosystem.replay import write_media

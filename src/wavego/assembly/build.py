@@ -130,7 +130,12 @@ def _baseline_predictor(config: RunConfig) -> Predictor:
     cue as "learned" gets, and its measured compute as latency where its spec says so."""
     from wavego.baselines.checkpoint import load_baseline
     from wavego.baselines.factory import baseline_predictor
-    from wavego.baselines.latency import MeasuredPredictor
+    from wavego.baselines.latency import (
+        LATENCY_FILE,
+        ChargedPredictor,
+        MeasuredPredictor,
+        load_charge,
+    )
 
     name = config.predictor
     path = paths.method_checkpoint(name) if config.checkpoint == paths.PREDICTOR else (
@@ -145,5 +150,12 @@ def _baseline_predictor(config: RunConfig) -> Predictor:
         gpath = config.goal_head
         base = GoalCuedPredictor(base, cached(("goal", gpath), lambda: GoalRecognizer(gpath)))
     if get_baseline(name).measured_latency:
-        return MeasuredPredictor(base, config.runtime.timing.predictor_latency)
+        floor = config.runtime.timing.predictor_latency
+        charge = load_charge(path)
+        if charge is not None:  # the benchmarked compute time: the same in every run
+            return ChargedPredictor(base, charge, floor)
+        warnings.warn(f"{path} has no {LATENCY_FILE} (python benchmarks/bench_baselines.py "
+                      f"--methods {name} --write): {name} is charged its wall time per call, "
+                      "which depends on the machine's load", stacklevel=2)
+        return MeasuredPredictor(base, floor)
     return base

@@ -125,7 +125,8 @@ class ReferencePath:
 
 def clearance(grid: SceneGrid) -> np.ndarray:
     """(ny, nx) distance in metres from each cell centre to the nearest blocked cell centre."""
-    return np.asarray(ndimage.distance_transform_edt(~grid.blocked), dtype=float) * grid.res
+    dist = np.asarray(ndimage.distance_transform_edt(~grid.blocked), dtype=float)
+    return np.asarray(dist * grid.res, dtype=float)
 
 
 def _zone(layer: np.ndarray, res: float, margin: float) -> np.ndarray:

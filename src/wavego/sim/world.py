@@ -74,7 +74,7 @@ def mode_collision_mask(grid: SceneGrid, mode: Mode) -> np.ndarray:
         mask = grid.blocked | grid.barrier
     else:
         mask = grid.blocked | grid.step
-    return mask
+    return np.asarray(mask, dtype=bool)
 
 
 class World:

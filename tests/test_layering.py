@@ -46,7 +46,7 @@ LAYERS: tuple[frozenset[str], ...] = tuple(frozenset(g) for g in (
     {"baselines", "risk"},
     {"assembly"},
     {"eval", "faults"},
-    {"calibrate"},
+    {"calibrate", "deploy"},
     {"cli"},
     {ROOT},
 ))

@@ -46,7 +46,7 @@ from wavego.executor.records import RecordSpec as _RecordSpec
 from wavego.executor.records import build_record
 from wavego.executor.risk import check_step_risk
 from wavego.executor.selectors import PrefixSelector, Selection
-from wavego.executor.task import TaskTracker
+from wavego.executor.task import NOT_DUE, TaskTracker
 from wavego.executor.validation import PredictorFailure, validate_prediction
 from wavego.robot_spec import DEFAULT_ROBOT, Mode, RobotSpec
 from wavego.types import (
@@ -517,24 +517,35 @@ class Runtime:
                                 (*(o for o, _ in past), obs), tuple(a for _, a in past))
         pid = self._ids.next_prediction()
         self.counters.predictor_calls += 1
+        self._pending = self._start_prediction(ctx, pid, obs)
+
+    def _start_prediction(self, ctx: PredictionContext, pid: int, obs: Observation) -> _Pending:
+        """Simulated time: call now, due a latency later (`executor.realtime`: a worker)."""
         raw: object
         try:
             raw = self._predictor.predict(ctx)
         except Exception as err:  # any predictor bug must fail closed, never crash the loop
             raw = _Raised(repr(err)[:200])
         ready = obs.t + call_latency(self._predictor, self.config.timing.predictor_latency)
-        self._pending = _Pending(ctx, pid, raw, ready)
+        return _Pending(ctx, pid, raw, ready)
+
+    def _take_prediction(self, pend: _Pending, obs: Observation) -> object:
+        """The pending call's answer if it is due at ``obs``, else `NOT_DUE`."""
+        return NOT_DUE if obs.t + _EPS < pend.ready_at else pend.raw
 
     def _poll_prediction(self, obs: Observation) -> None:
         pend = self._pending
-        if pend is None or obs.t + _EPS < pend.ready_at:
+        if pend is None:
+            return
+        raw = self._take_prediction(pend, obs)
+        if raw is NOT_DUE:
             return
         self._pending = None
-        if isinstance(pend.raw, _Raised):
+        if isinstance(raw, _Raised):
             result: Prediction | PredictorFailure = PredictorFailure(
-                VetoCode.PREDICTOR_FAILED, "predict", pend.raw.text)
+                VetoCode.PREDICTOR_FAILED, "predict", raw.text)
         else:
-            result = validate_prediction(pend.raw, pend.ctx, pend.pid)
+            result = validate_prediction(raw, pend.ctx, pend.pid)
         if isinstance(result, PredictorFailure):
             self.counters.predictor_failures[result.veto] += 1
             self._renew = (obs.rgbd_stamp, obs.lidar_stamp)

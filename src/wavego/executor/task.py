@@ -23,6 +23,7 @@ from wavego.executor.protocols import Reasoner, ReasonerContext
 from wavego.types import U8, Observation, TaskState, parse_task_state
 
 _EPS = 1e-9
+NOT_DUE = object()  # a pending reasoner call whose answer is not available yet
 
 
 @runtime_checkable
@@ -37,6 +38,18 @@ class MeasuredLatency(Protocol):
 class _Pending:
     raw: object
     ready_at: float
+
+
+def call_reasoner(reasoner: Reasoner | None, ctx: ReasonerContext) -> object:
+    """``reasoner.update(ctx)``, or the `MalformedTaskState` that stands for its failure."""
+    if reasoner is None:
+        return MalformedTaskState("reasoner", None, "no reasoner")
+    try:
+        return reasoner.update(ctx)
+    except MalformedTaskState as err:  # a reasoner that says why it has no state
+        return err
+    except Exception as err:  # a broken reasoner must not stop the controller
+        return MalformedTaskState("reasoner", repr(err)[:200], "reasoner raised")
 
 
 class TaskTracker:
@@ -61,9 +74,11 @@ class TaskTracker:
             return None
         refused = None
         pend = self._pending
-        if pend is not None and obs.t + _EPS >= pend.ready_at:
-            self._pending = None
-            refused = self._adopt(pend.raw)
+        if pend is not None:
+            raw = self._take(pend, obs)
+            if raw is not NOT_DUE:
+                self._pending = None
+                refused = self._adopt(raw)
         still = obs.proprio.planar_speed <= self._config.gate.max_speed
         key = (obs.rgbd_stamp, obs.mode, obs.proprio.transition_active, still)
         if self._pending is None and key != self._key:
@@ -71,15 +86,17 @@ class TaskTracker:
             ctx = ReasonerContext(obs, self._goal, self._language, self.state,
                                   self._config.terminal_mode, self.goal_cue)
             self._counters.reasoner_calls += 1
-            raw: object
-            try:
-                raw = self._reasoner.update(ctx)
-            except MalformedTaskState as err:  # a reasoner that says why it has no state
-                raw = err
-            except Exception as err:  # a broken reasoner must not stop the controller
-                raw = MalformedTaskState("reasoner", repr(err)[:200], "reasoner raised")
-            self._pending = _Pending(raw, obs.t + self._latency())
+            self._pending = self._start(ctx, obs)
         return refused
+
+    def _start(self, ctx: ReasonerContext, obs: Observation) -> _Pending:
+        """Simulated time: ask the reasoner now; its answer is due one latency later (the
+        wall-clock tracker, `wavego.executor.realtime`, hands the call to a worker)."""
+        return _Pending(call_reasoner(self._reasoner, ctx), obs.t + self._latency())
+
+    def _take(self, pend: _Pending, obs: Observation) -> object:
+        """The pending answer if it is due at ``obs``, else `NOT_DUE`."""
+        return pend.raw if obs.t + _EPS >= pend.ready_at else NOT_DUE
 
     def _latency(self) -> float:
         """Simulated time until the answer is available."""

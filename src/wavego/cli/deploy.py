@@ -1,0 +1,58 @@
+"""Run one episode in wall-clock time on a plant: a robot (or `wavego sim serve`) over ROS 2
+topics on Zenoh, or the simulator in this process.
+
+    wavego sim serve --plant ros2 --suite id --episode 0 &
+    wavego deploy --plant ros2 --suite id --episode 0 --predictor reference --out runs/deploy
+
+Writes OUT/audit.jsonl, OUT/timing.jsonl (every tick overrun) and OUT/deploy.json. With no
+robot answering on ``--endpoint`` within ``--wait-s`` it stops with an error naming the
+silent topics. Loopback by default; a real robot's address is an explicit ``--endpoint``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from wavego import paths
+from wavego.assembly import PREDICTORS, RunConfig, Setting
+from wavego.cli._common import add_episode_args, load_episodes
+from wavego.deploy.ros2_node import Ros2Topics
+from wavego.deploy.run import PLANTS, deploy_episode
+from wavego.deploy.zenoh_link import DEFAULT_ENDPOINT, ZenohLink
+
+
+def main(argv: Sequence[str]) -> int:
+    p = argparse.ArgumentParser(prog="wavego deploy", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_episode_args(p, n_default=1)
+    p.add_argument("--episode", type=int, default=0, help="index in the suite")
+    p.add_argument("--plant", default="ros2", choices=PLANTS,
+                   help="ros2 (Zenoh) or sim (in-process); the Unitree plant is not built yet")
+    p.add_argument("--predictor", default="reference", choices=PREDICTORS)
+    p.add_argument("--checkpoint", default=paths.PREDICTOR,
+                   help="learned predictor checkpoint (with --predictor learned)")
+    p.add_argument("--setting", default="route", choices=[s.value for s in Setting])
+    p.add_argument("--endpoint", default=DEFAULT_ENDPOINT, help="zenoh endpoint to connect to")
+    p.add_argument("--domain", type=int, default=0, help="ROS domain id")
+    p.add_argument("--stamped-cmd", action="store_true", help="publish TwistStamped")
+    p.add_argument("--wait-s", type=float, default=5.0,
+                   help="seconds to wait for the robot's sensor topics at start")
+    p.add_argument("--max-s", type=float, default=None, help="stop after this many seconds")
+    p.add_argument("--out", type=Path, default=Path("runs/deploy"), help="output folder")
+    args = p.parse_args(list(argv))
+    sys.setswitchinterval(0.0005)  # the tick thread waits at most 0.5 ms for the GIL
+    episode = load_episodes(args, args.episode)[0]
+    config = RunConfig(predictor=args.predictor, checkpoint=args.checkpoint,
+                       setting=Setting(args.setting))
+    r = deploy_episode(episode, config, args.plant, args.out,
+                       link=ZenohLink(args.endpoint, args.domain),
+                       topics=Ros2Topics(stamped_cmd=args.stamped_cmd), wait_s=args.wait_s,
+                       max_s=args.max_s)
+    print(f"{r.episode_id}: done={r.done_declared} ticks={r.ticks} overruns={r.overruns} "
+          f"period p50/p99={r.period_p50_ms:.2f}/{r.period_p99_ms:.2f} ms "
+          f"jitter p99={r.jitter_p99_ms:.2f} ms late_predictions={r.late_predictions} "
+          f"-> {args.out}", flush=True)
+    return 0

@@ -69,6 +69,9 @@ class DeployResult:
     late_predictions: int
     late_task_states: int
     predictor_latency_p50_ms: float | None
+    # ros2: from the capture stamp of the newest reading in a tick's observation to the
+    # publication of that tick's command (transport + executor); None on the sim plant
+    obs_to_command_p95_ms: float | None
     runtime: dict[str, Any]
     plant_counters: dict[str, Any]
 
@@ -138,13 +141,21 @@ def deploy_episode(episode: EpisodeSpec, config: RunConfig, plant_name: str, out
                 timing.write(json.dumps(asdict(o)) + "\n")
                 timing.flush()
 
+            ages: list[float] = []
+
+            def published(obs: Observation, cmd: Command) -> None:
+                if ros is not None:
+                    newest = max(obs.rgbd_stamp, obs.lidar_stamp, obs.proprio.stamp)
+                    ages.append(ros.now() - newest)
+
             def finished(obs: Observation, cmd: Command) -> bool:
                 return rt.task_state.subgoal is Subgoal.DONE and cmd.kind is CommandKind.STOP
 
             tick = rt.config.timing.tick
             limit = episode.timeout_s if max_s is None else min(max_s, episode.timeout_s)
             stats = _run_ticks(rt, plant, period=tick, stop=finished,
-                               max_ticks=int(limit / tick), on_overrun=overrun)
+                               max_ticks=int(limit / tick), on_tick=published,
+                               on_overrun=overrun)
             done = rt.task_state.subgoal is Subgoal.DONE
             if done and ros is not None:
                 for _ in range(3):  # one sample may be lost while the link settles
@@ -157,6 +168,7 @@ def deploy_episode(episode: EpisodeSpec, config: RunConfig, plant_name: str, out
                 skipped_ticks=stats.skipped, **timing_figures(stats),
                 late_predictions=rt.late_predictions, late_task_states=rt.late_task_states,
                 predictor_latency_p50_ms=float(np.median(lat) * 1e3) if lat else None,
+                obs_to_command_p95_ms=float(np.percentile(ages, 95) * 1e3) if ages else None,
                 runtime=rt.counters.to_dict(),
                 plant_counters={"bad_messages": ros.bad_messages, "last_bad": ros.last_bad}
                 if ros is not None else cast(SimWirePlant, plant).plant.counters.to_dict())

@@ -120,7 +120,9 @@ class _TestRobot:
                 self.pub["rgb"](wire.image_rgb8(np.full((6, 8, 3), 100, np.uint8), now, "c"))
                 self.pub["depth"](wire.image_depth(np.full((6, 8), 9.0, np.float32), now, "c"))
             if k % 2 == 0 and "scan" not in self.silence:
-                self.pub["scan"](wire.laser(np.full(180, 8.0, np.float32), 8.0, now, "l", 0.05))
+                beams = 2 if "bad_scan" in self.silence else 180  # 2 beams: a malformed scan
+                self.pub["scan"](wire.laser(np.full(beams, 8.0, np.float32), 8.0, now, "l",
+                                            0.05))
             self.pub["odom"](wire.odometry(now, "odom", "base_link", (0.0, 0.0, 0.0), 0.3, 0.0,
                                            0.0, (0.0, 0.0, 0.0)))
             self.pub["mode"](wire.string('{"mode": "walk", "transition_target": null}'))
@@ -133,7 +135,8 @@ class _TestRobot:
         self.node.close()
 
 
-def test_silent_sensor_topic_stops_the_robot_within_a_tick() -> None:
+@pytest.mark.parametrize("fault", ["scan", "bad_scan"])
+def test_silent_or_malformed_scan_stops_the_robot_within_a_tick(fault: str) -> None:
     link, topics = _link(), Ros2Topics()
     robot = _TestRobot(link, topics)
     plant = Ros2Plant(link, topics)
@@ -149,7 +152,7 @@ def test_silent_sensor_topic_stops_the_robot_within_a_tick() -> None:
         def on_tick(obs: Observation, cmd: Command) -> None:
             rows.append((obs, cmd))
             if len(rows) == 60:
-                robot.silence.add("scan")
+                robot.silence.add(fault)
         with rt:
             run_ticks(rt, plant, period=0.02, stop=lambda o, c: False, max_ticks=100,
                       on_tick=on_tick)
@@ -158,11 +161,13 @@ def test_silent_sensor_topic_stops_the_robot_within_a_tick() -> None:
         robot.close()
     assert any(c.moving for _, c in rows[:60]), "never drove before the silence"
     limit = cfg.freshness.max_lidar_age
-    stale = [i for i, (o, _) in enumerate(rows) if o.t - o.lidar_stamp > limit]
+    stale = [i for i, (o, _) in enumerate(rows) if i >= 60 and o.t - o.lidar_stamp > limit]
     assert stale, "the scan never went stale"
     assert not any(c.moving for _, c in rows[stale[0]:])  # zero from the first stale tick
     vetoes = [r.veto for r in rt.audit.records]  # type: ignore[attr-defined]
     assert VetoCode.STALE_SENSING in vetoes
+    if fault == "bad_scan":
+        assert plant.bad_messages > 0 and "lidar" in (plant.last_bad or "")
     last_rx = robot.received[-5:]
     assert last_rx and all(v == (0.0, 0.0, 0.0) for _, v in last_rx)
 

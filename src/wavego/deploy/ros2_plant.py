@@ -15,6 +15,7 @@ own TTL watchdog stops it when the stream ends.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import threading
 import time
@@ -79,6 +80,7 @@ class Ros2Plant:
         self._mode: _ModeState | None = None
         self.ground_truth: dict[str, Any] | None = None  # latest privileged truth (JSON)
         self._sent_event = -1
+        self._good: Observation | None = None
         self.node = Ros2Node("wavego_deploy", link, listen=False)
         t = self.topics
         n = self.node
@@ -204,13 +206,21 @@ class Ros2Plant:
         if d.shape != rgb[1].shape[:2]:  # frames that do not pair: fail closed as stale
             d, d_stamp = np.zeros(rgb[1].shape[:2], np.float32), -np.inf
         rgbd_stamp = max(min(rgb[0], d_stamp, t), t - 1e6)
-        prop = Proprio(vx=odom.twist[0], vy=odom.twist[1], wz=odom.twist[2],
-                       body_height=odom.height, roll=odom.roll, pitch=odom.pitch,
-                       mode=mode.mode, transition_active=mode.target is not None,
-                       transition_target=mode.target, stamp=min(odom.stamp, t))
-        return Observation(t=t, rgb=rgb[1], depth=d, rgbd_stamp=rgbd_stamp, lidar=scan.ranges,
-                           lidar_stamp=min(scan.stamp, t), lidar_max_range=scan.max_range,
-                           proprio=prop)
+        try:
+            prop = Proprio(vx=odom.twist[0], vy=odom.twist[1], wz=odom.twist[2],
+                           body_height=odom.height, roll=odom.roll, pitch=odom.pitch,
+                           mode=mode.mode, transition_active=mode.target is not None,
+                           transition_target=mode.target, stamp=min(odom.stamp, t))
+            obs = Observation(t=t, rgb=rgb[1], depth=d, rgbd_stamp=rgbd_stamp,
+                              lidar=scan.ranges, lidar_stamp=min(scan.stamp, t),
+                              lidar_max_range=scan.max_range, proprio=prop)
+        except InvalidValue as err:  # bad data fails closed: the last good one, aging
+            self._on_bad(f"observation: {err}"[:200])
+            if self._good is None:
+                raise PlantUnavailable(f"no valid observation yet: {err}") from err
+            return dataclasses.replace(self._good, t=t)
+        self._good = obs
+        return obs
 
     def send(self, command: Command) -> None:
         """Publish ``command`` (every tick: the robot's watchdog needs the stream)."""

@@ -29,6 +29,10 @@ def test_trains_and_records(method: str, tiny_ckpts: dict[str, Path]) -> None:
     terms = set(rec["final_train"])
     assert ("future" in terms) == (method != "action_only")
     assert ("action" in terms) == (method != "nwm_cem")
+    # the shipped weights: the best held-out validation, by action NLL where there is one
+    sel = rec["selected"]
+    assert sel["key"] == ("loss" if method == "nwm_cem" else "action")
+    assert 1 <= sel["step"] <= rec["steps"] and sel["value"] is not None
 
 
 @pytest.mark.parametrize("method", baseline_names())

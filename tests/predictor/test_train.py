@@ -14,6 +14,7 @@ from wavego.errors import ConfigError
 from wavego.predictor.checkpoint import MANIFEST, load_checkpoint
 from wavego.predictor.synthetic import SyntheticDataset
 from wavego.predictor.train import CURVES, STATE_DIR, train
+from wavego.predictor.train_state import BestWeights, Selected
 
 DATA = SyntheticDataset(24, seed=0)
 VAL = SyntheticDataset(8, seed=1, episode_offset=100)
@@ -54,3 +55,38 @@ def test_resume_with_another_config_is_refused(tmp_path: Path) -> None:
     other = type(cfg).from_dict({**cfg.to_dict(), "lr": 0.001})
     with pytest.raises(ConfigError, match="config"):
         train(other, DATA, VAL, tmp_path / "ck", progress=False, resume=True)
+
+
+def test_the_shipped_weights_are_those_of_the_best_validation(tmp_path: Path) -> None:
+    cfg = tiny_config()
+    cfg = type(cfg).from_dict({**cfg.to_dict(), "val_every": 4})
+    train(cfg, DATA, VAL, tmp_path / "ck", progress=False, keep_state=True)
+    state = json.loads((tmp_path / "ck" / STATE_DIR / "state.json").read_text())
+    rows = state["val_history"]
+    assert len(rows) >= 3
+    best = min(rows, key=lambda r: r["action"])
+    sel = json.loads((tmp_path / "ck" / MANIFEST).read_text())["training"]["selected"]
+    assert sel["key"] == "action" and sel["step"] == int(best["step"])
+    assert sel["value"] == pytest.approx(best["action"])
+    shipped = load_checkpoint(tmp_path / "ck").model.state_dict()
+    kept = BestWeights(tmp_path / "ck")
+    model = load_checkpoint(tmp_path / "ck").model
+    kept.restore(model, cfg.steps)
+    assert all(torch.equal(shipped[k], v) for k, v in model.state_dict().items())
+
+
+def test_best_weights_keep_the_lowest_figure_and_its_step(tmp_path: Path) -> None:
+    net = torch.nn.Linear(2, 1)
+    keep = BestWeights(tmp_path)
+    assert keep.current() is None and keep.restore(net, 9) == Selected(9, None, None)
+    for step, value in ((1, 3.0), (2, 1.0), (3, 2.0), (4, float("nan"))):
+        with torch.no_grad():
+            net.weight.fill_(float(step))
+        keep.offer(net, {"step": float(step), "action": value, "loss": 0.0})
+    assert keep.current() == Selected(2, "action", 1.0)
+    sel = keep.restore(net, 4)
+    assert sel.step == 2 and bool((net.weight == 2.0).all())
+    assert sel.record()["rule"] == "lowest held-out action NLL"
+    other = BestWeights(tmp_path / "nwm")  # no action head: the total held-out loss
+    other.offer(net, {"step": 5.0, "loss": 0.5, "future": 0.4})
+    assert other.current() == Selected(5, "loss", 0.5)

@@ -31,6 +31,7 @@ from wavego.predictor.tensors import batch_inputs, batch_targets
 from wavego.predictor.train import Sampler, TrainResult, lr_at
 from wavego.predictor.train_state import STATE_DIR as STATE_DIR  # re-exported
 from wavego.predictor.train_state import (
+    BestWeights,
     LoopSpec,
     load_matching,
     manifest_record,
@@ -139,14 +140,17 @@ def train_baseline(cfg: BaselineConfig, data: Sampler, val: Sampler | None, out:
         st = _fresh(cfg)
     spec = LoopSpec(t.steps, t.batch_size, t.log_every, t.val_every, t.ckpt_every)
     run = st  # the loop's closures see the narrowed type
+    best = BestWeights(folder)  # the shipped weights: the best held-out validation
     loop = run_loop(run, spec, step=lambda: _step(run, cfg, data),
                     validate=None if val is None else (lambda: _validate(run, cfg, val)),
                     save=lambda: _save_state(folder, run, cfg), desc=f"train {cfg.method}",
-                    progress=progress, stop_after=stop_after)
+                    progress=progress, stop_after=stop_after,
+                    on_validate=lambda row: best.offer(run.model, row))
     if loop.done:
         rec = {**(record or {}), "method": cfg.method, **manifest_record(
             st, spec, loop, seed=t.seed, threads=t.num_threads, n_params=n_params(st.model),
             loss_terms=sorted(get_baseline(cfg.method).terms))}
+        rec["selected"] = best.restore(st.model, st.step).record()
         save_baseline(folder, st.model, cfg, rec)
         plot_curves(folder / CURVES, st.history, st.val_history, cfg.method)
         if not keep_state:

@@ -36,6 +36,7 @@ from wavego.predictor.model import WorldActionModel, build_model, n_params
 from wavego.predictor.tensors import batch_inputs, batch_targets
 from wavego.predictor.train_state import STATE_DIR as STATE_DIR  # re-exported
 from wavego.predictor.train_state import (
+    BestWeights,
     LoopSpec,
     load_matching,
     manifest_record,
@@ -197,17 +198,20 @@ def train(cfg: TrainConfig, data: Sampler, val: Sampler | None, out: str | Path,
             init_from(st, init, cfg)
     spec = LoopSpec(cfg.steps, cfg.batch_size, cfg.log_every, cfg.val_every, cfg.ckpt_every)
     run = st  # the loop's closures see the narrowed type
+    best = BestWeights(folder)  # the shipped weights: the best held-out validation
     loop = run_loop(
         run, spec, step=lambda: train_step(run, cfg, data),
         validate=None if val is None else (lambda: validate(run, cfg, val)),
         save=lambda: save_state(folder, run, cfg), desc="train", progress=progress,
         postfix=lambda row: {"loss": f"{row['loss']:.3f}", "fut": f"{row['future']:.3f}",
                              "act": f"{row['action']:.2f}", "mode": f"{row['mode']:.3f}"},
-        on_step=on_step, stop_after=stop_after)
+        on_step=on_step, stop_after=stop_after,
+        on_validate=lambda row: best.offer(run.model, row))
     if loop.done:
         rec = {**(record or {}), **manifest_record(
             st, spec, loop, seed=cfg.seed, threads=cfg.num_threads,
             n_params=n_params(st.model), loss_terms=list(TERMS))}
+        rec["selected"] = best.restore(st.model, st.step).record()
         save_checkpoint(folder, st.model, cfg, rec)
         plot_curves(folder / CURVES, st.history, st.val_history)
         if not keep_state:

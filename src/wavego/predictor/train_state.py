@@ -11,6 +11,17 @@ so an interruption at any point leaves one consistent state.
 validation every ``val_every`` (not counted as training time), state files every
 ``ckpt_every``, a progress bar; `load_matching` resumes only a state of the same config;
 `manifest_record` is what both trainers' manifests record about the run.
+
+**Which weights ship: the best held-out validation, one rule for every method.** At the
+7,500-step budget the baselines' held-out action NLL climbed from ~8–9 (steps 2.5k–4.5k) to
+26–34 while the training NLL fell, so the last step is not what a run should ship.
+`BestWeights` keeps, in ``train_state/best.safetensors``, the weights of the validation with
+the lowest `selection_key` — the held-out action NLL where the method has an action head,
+its total held-out loss otherwise (NWM + CEM) — with that step and value in the file's
+metadata; the finished checkpoint is those weights (the last step's when no validation ran),
+and the manifest's ``selected`` says which step, which figure and its value. The rule is
+fixed in code, before any closed-loop run, and the same for the main predictor and every
+baseline.
 """
 
 from __future__ import annotations
@@ -25,6 +36,7 @@ from typing import Any, Protocol, TypeVar
 
 import numpy as np
 import torch
+from safetensors import safe_open
 from torch import nn
 from tqdm import tqdm
 
@@ -32,6 +44,7 @@ from wavego.errors import ConfigError
 from wavego.predictor.checkpoint import read_safetensors, write_safetensors, write_text
 
 STATE_DIR, STATE_JSON = "train_state", "state.json"
+BEST_FILE = "best.safetensors"  # in STATE_DIR: the weights of the best validation so far
 
 
 class _Target(Protocol):
@@ -166,8 +179,10 @@ def run_loop(st: S, spec: LoopSpec, *, step: Callable[[], dict[str, float]],
              desc: str, progress: bool = True,
              postfix: Callable[[dict[str, float]], dict[str, str]] | None = None,
              on_step: Callable[[S], None] | None = None,
-             stop_after: int | None = None) -> LoopOutcome:
-    """Call ``step`` until ``st.step`` reaches ``spec.steps`` (or ``stop_after``)."""
+             stop_after: int | None = None,
+             on_validate: Callable[[dict[str, float]], None] | None = None) -> LoopOutcome:
+    """Call ``step`` until ``st.step`` reaches ``spec.steps`` (or ``stop_after``);
+    ``on_validate`` gets each validation row (with its step) as it is made."""
     window: list[dict[str, float]] = []
     bar = tqdm(total=spec.steps, initial=st.step, disable=not progress, unit="step",
                desc=desc, dynamic_ncols=True)
@@ -185,6 +200,8 @@ def run_loop(st: S, spec: LoopSpec, *, step: Callable[[], dict[str, float]],
             bar.set_postfix(postfix(row) if postfix else {"loss": f"{row['loss']:.3f}"})
         if validate is not None and (st.step % spec.val_every == 0 or st.step == spec.steps):
             st.val_history.append({"step": float(st.step), **validate()})
+            if on_validate is not None:
+                on_validate(st.val_history[-1])
             t_last = time.perf_counter()  # validation time is not training time
         if st.step % spec.ckpt_every == 0 or st.step == spec.steps:
             save()
@@ -209,3 +226,58 @@ def manifest_record(st: Resumable, spec: LoopSpec, out: LoopOutcome, *, seed: in
             "final_val": out.final_val, "n_params": n_params, "torch": torch.__version__,
             "threads": threads, "machine": platform.processor() or platform.machine(),
             "loss_terms": loss_terms}
+
+
+def selection_key(row: dict[str, float]) -> str:
+    """The held-out figure a run's weights are chosen by: the action NLL ("action") where the
+    method has an action head, else its total loss ("loss")."""
+    return "action" if "action" in row else "loss"
+
+
+@dataclass(frozen=True)
+class Selected:
+    """Which weights a finished run shipped (the manifest's ``selected``)."""
+
+    step: int
+    key: str | None  # None: no validation ran, the last step ships
+    value: float | None
+
+    def record(self) -> dict[str, Any]:
+        rule = ("lowest held-out " + ("action NLL" if self.key == "action" else "total loss")
+                if self.key is not None else "last step (no held-out validation)")
+        return {"rule": rule, "key": self.key, "step": self.step, "value": self.value}
+
+
+class BestWeights:
+    """The weights of the best validation of a run so far (see the module docstring)."""
+
+    def __init__(self, folder: Path) -> None:
+        self.path = folder / STATE_DIR / BEST_FILE
+
+    def current(self) -> Selected | None:
+        """Step, key and value of the kept weights (None when nothing is kept)."""
+        if not self.path.is_file():
+            return None
+        with safe_open(str(self.path), framework="pt") as f:
+            meta = f.metadata() or {}
+        return Selected(int(meta["step"]), meta["key"], float(meta["value"]))
+
+    def offer(self, model: nn.Module, row: dict[str, float]) -> None:
+        """Keep ``model``'s weights if ``row`` (a validation) beats the kept one."""
+        key = selection_key(row)
+        value = float(row[key])
+        kept = self.current()
+        if not np.isfinite(value) or (kept is not None and kept.key == key
+                                      and kept.value is not None and value >= kept.value):
+            return
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        write_safetensors(self.path, dict(model.state_dict()),
+                          {"step": str(int(row["step"])), "key": key, "value": repr(value)})
+
+    def restore(self, model: nn.Module, last_step: int) -> Selected:
+        """Load the kept weights into ``model`` (the last step's stay when none is kept)."""
+        kept = self.current()
+        if kept is None:
+            return Selected(last_step, None, None)
+        model.load_state_dict(read_safetensors(self.path, None))
+        return kept

@@ -134,7 +134,7 @@ def _previous_label(data: ShardDataset, anchors: np.ndarray) -> np.ndarray:
     return prev
 
 
-def _failure_soon(data: ShardDataset, anchors: np.ndarray) -> np.ndarray:
+def failure_soon(data: ShardDataset, anchors: np.ndarray) -> np.ndarray:
     """True where a failed transition or a new collision happens in steps t .. t+7."""
     first, t, n = data.anchor_rows(anchors)
     bad = (data.array("step.event") != 0) | (data.array("step.collided") != 0)
@@ -152,7 +152,7 @@ def evaluate(model: WorldActionModel, data: ShardDataset, rng: np.random.Generat
     # random order: each batch mixes episodes, so every sample has swap partners
     anchors = rng.choice(len(data), size=min(samples, len(data)), replace=False)
     prev = _previous_label(data, anchors)
-    fail = _failure_soon(data, anchors)
+    fail = failure_soon(data, anchors)
     ys, ps, lat, dis, execs = [], [], [], [], []
     node_fx: list[SwapEffect] = []
     goal_fx: list[SwapEffect] = []

@@ -86,3 +86,28 @@ def test_the_ceiling_row_and_replans_per_minute(tmp_path: Path) -> None:
     assert "Replans/min" in text
     assert [r for r in plan() if r[1] == "oracle"] == [
         ("id", "oracle"), ("scene_ood", "oracle"), ("dynamic_ood", "oracle")]
+
+
+def test_the_image_goal_setting_has_its_own_table_and_no_claim(tmp_path: Path) -> None:
+    from wavego.eval.reproduce import FULL, QUICK, image_plan
+
+    rows = {(s, "wavego"): _rows(s, "wavego", 5, 1, 20, 0.1) for s in ("id", "scene_ood")}
+    image = {(s, "wavego"): _rows(s, "wavego", 0, 0, 20, 0.1, n=3) for s in ("id", "scene_ood")}
+    def results(**extra: Any) -> Results:
+        return Results(rows=rows, not_run={}, settling=[], cancellation=[],
+                       cancellation_summary=[], long_episode=None, calibration=None,
+                       sizes={"episodes": 6, "probes": 0, "goals": 1}, n_boot=20, **extra)
+
+    assert "image-goal setting" not in write_report(results(), tmp_path / "a").read_text()
+    text = write_report(results(image_rows=image), tmp_path / "b").read_text()
+    section = text.split("## Table main-results, image-goal setting (no route memory)")[1]
+    section = section.split("## The claims")[0]
+    assert "the first 3 episodes of each suite" in section
+    wavego = [ln for ln in section.splitlines() if ln.startswith("| WAVE-Go")]
+    assert len(wavego) == 1 and wavego[0].split("|")[2].strip().startswith("0.0")
+    main = text.split("## Table main-results\n")[1].split("##")[0]
+    assert next(ln for ln in main.splitlines() if ln.startswith("| WAVE-Go")).split(
+        "|")[2].strip().startswith("83.3")  # the route rows stay the route rows
+    assert (tmp_path / "b" / "main_results_image.tex").is_file()
+    assert image_plan() and all(m != "oracle" for _, m in image_plan())
+    assert FULL.image_episodes >= 1 and QUICK.image_episodes >= 1

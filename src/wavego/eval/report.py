@@ -14,7 +14,7 @@ import csv
 import io
 import itertools
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -49,6 +49,8 @@ class Results:
     timing: dict[str, float] = field(default_factory=dict)
     n_boot: int = 1000
     seed: int = 0
+    # the main methods in the image-goal setting (no route memory), keyed like ``rows``
+    image_rows: dict[tuple[str, str], Rows] = field(default_factory=dict)
 
 
 CEILING = "oracle"  # the privileged reference predictor: a ceiling row, never in a claim
@@ -488,6 +490,16 @@ def write_report(res: Results, out_dir: str | Path, header: str = "",
            "Missing: no calibration report found (it comes from `wavego calibrate`, "
            f"{paths.RISK}/calibration.md); without the risk artifact the `risk` selector "
            "runs on the runner's hand-set heuristic risk estimator.", ""]
+    if res.image_rows:
+        ih, ib = main_table(_Table(replace(res, rows=res.image_rows, image_rows={})))
+        write_text(out / "main_results_image.tex",
+                   latex(ih, ib, "Main results, image-goal setting (95 % bootstrap CI)"))
+        n_img = max(len(r) for r in res.image_rows.values())
+        md += ["## Table main-results, image-goal setting (no route memory)", "",
+               f"The same methods and checkpoints given the goal image alone (no prior "
+               f"traversal, no next node): the first {n_img} episodes of each suite, paired "
+               "with the route-memory runs above. Reported as it is; no claim is judged on "
+               "it.", "", markdown(ih, ib), ""]
     md += ["## The claims of BENCHMARK.md", ""]
     md += [f"{c.number}. **{c.verdict}** — {c.text}  \n   {c.evidence}  \n   {_tests_md(c)}"
            for c in claims]

@@ -45,17 +45,23 @@ class Sizes:
     probes: int  # scheduled invalidations per (K, interruption)
     goals: int  # of the long episode
     n_boot: int
+    # per suite and main method in the image-goal setting (no route memory): its own
+    # section, the first episodes of each suite (paired with the route runs); 0: not run
+    image_episodes: int = 0
 
     def __post_init__(self) -> None:
         for name in ("episodes", "probes", "goals", "n_boot"):
             if getattr(self, name) < 1:
                 raise ConfigError(name, getattr(self, name), "must be >= 1")
-        if self.episodes > SUITE_SIZE:
-            raise ConfigError("episodes", self.episodes, f"a suite holds {SUITE_SIZE}")
+        for name in ("episodes", "image_episodes"):
+            if not 0 <= getattr(self, name) <= SUITE_SIZE:
+                raise ConfigError(name, getattr(self, name), f"a suite holds {SUITE_SIZE}")
 
 
-FULL = Sizes(episodes=99, probes=18, goals=8, n_boot=1000)
-QUICK = Sizes(episodes=4, probes=6, goals=2, n_boot=300)
+# the image-goal setting scores 0 % (docs/predictor.md), so its episodes run to the timeout:
+# 12 per suite and method keep its section to a few minutes (an exact interval is printed)
+FULL = Sizes(episodes=99, probes=18, goals=8, n_boot=1000, image_episodes=12)
+QUICK = Sizes(episodes=4, probes=6, goals=2, n_boot=300, image_episodes=1)
 
 
 def load_suite(suite: str, n: int, root: str | Path = ".") -> tuple[list[EpisodeSpec],
@@ -75,6 +81,11 @@ def plan() -> list[tuple[str, str]]:
     runs += [("id", m) for _, m in ABLATIONS if ("id", m) not in runs]
     runs += [(s, CEILING) for s in EVAL_SUITES]
     return runs
+
+
+def image_plan() -> list[tuple[str, str]]:
+    """(suite, method) of the image-goal setting's runs: the main table's methods."""
+    return [(s, m) for s in EVAL_SUITES for m in MAIN_METHODS]
 
 
 def find_calibration(root: str | Path = ".") -> Path | None:
@@ -108,6 +119,17 @@ def reproduce(out: str | Path, *, quick: bool = False, sizes: Sizes | None = Non
                                      root, sha))
         except ConfigError as err:
             not_run[method] = str(err)
+    image: list[PreparedRun] = []
+    for suite, method in image_plan() if sz.image_episodes else ():
+        if method in not_run:
+            continue
+        episodes, sha = suites[suite]
+        try:
+            image.append(_prepare(method, episodes[: sz.image_episodes],
+                                  out_p / "runs-image" / suite / method, root, sha, "image"))
+        except ConfigError as err:
+            not_run[method] = str(err)
+    prepared += image
     total = sum(len(r.ids) for r in prepared)
     todo = sum(len(r.tasks) for r in prepared)
     with tqdm(total=total, initial=total - todo, desc="episodes", unit="ep",
@@ -117,7 +139,9 @@ def reproduce(out: str | Path, *, quick: bool = False, sizes: Sizes | None = Non
         timing["episodes_s"] = time.perf_counter() - t0
     timing["episodes_run"] = float(todo)
     timing["episodes_resumed"] = float(total - todo)
-    rows = {(r.suite, r.method): finish(r, sz.n_boot) for r in prepared}
+    route_runs = prepared[: len(prepared) - len(image)]
+    rows = {(r.suite, r.method): finish(r, sz.n_boot) for r in route_runs}
+    image_rows = {(r.suite, r.method): finish(r, sz.n_boot) for r in image}
 
     t0 = time.perf_counter()
     settle = [s.to_dict() for s in settling_trials()]
@@ -145,7 +169,7 @@ def reproduce(out: str | Path, *, quick: bool = False, sizes: Sizes | None = Non
                   cancellation=[p.to_dict() for p in probes],
                   cancellation_summary=summarize_cancellation(probes), long_episode=long,
                   calibration=calib_link, sizes={**asdict(sz), "probes": sz.probes},
-                  timing=timing, n_boot=sz.n_boot)
+                  timing=timing, n_boot=sz.n_boot, image_rows=image_rows)
     extra = _episode_trajectories(out_p, {k: v[0] for k, v in suites.items()})
     extra += _trajectory(out_p, long, root) + reliability
     report = write_report(res, out_p, _header(res, quick, workers, backend, argv),
@@ -157,12 +181,13 @@ def reproduce(out: str | Path, *, quick: bool = False, sizes: Sizes | None = Non
 
 
 def _prepare(method: str, episodes: list[EpisodeSpec], folder: Path, root: str | Path,
-             sha: str | None) -> PreparedRun:
+             sha: str | None, setting: str = "route") -> PreparedRun:
     """`prepare`, except that a folder left by another configuration of the same run (a
     retrained checkpoint, a changed config) is moved aside to ``<folder>.stale-<key>`` with a
     warning, and the run starts afresh: nothing is deleted, nothing stale is resumed."""
     try:
-        return prepare(method, episodes, folder, root=root, episodes_sha256=sha)
+        return prepare(method, episodes, folder, root=root, episodes_sha256=sha,
+                       setting=setting)
     except StaleRunError:
         old = read_run_json(folder / "run.json")
         aside = folder.with_name(f"{folder.name}.stale-{str(old.get('key'))[:12]}")
@@ -171,7 +196,8 @@ def _prepare(method: str, episodes: list[EpisodeSpec], folder: Path, root: str |
         folder.rename(aside)
         warnings.warn(f"{folder}: made with another configuration (checkpoint or config "
                       f"changed); moved to {aside.name}, running afresh", stacklevel=2)
-        return prepare(method, episodes, folder, root=root, episodes_sha256=sha)
+        return prepare(method, episodes, folder, root=root, episodes_sha256=sha,
+                       setting=setting)
 
 
 def _long(out: Path, sz: Sizes, root: str | Path) -> dict[str, Any]:
@@ -265,9 +291,12 @@ def _header(res: Results, quick: bool, workers: int | None, backend: str, argv: 
            else "") + ".", "",
         "Absolute numbers come from our MuJoCo benchmark, not the paper's simulator; each "
         "claim is judged on our paired episodes whatever the outcome.", "",
-        "Setting of every table: **route memory** (the default; a prior traversal of each "
-        "scene gives the next subgoal, localised on from drifting odometry: docs/route.md and "
-        "docs/evaluation.md, \"Settings\").", ""]
+        "Setting of every table: **route memory** (the default; a "
+        "prior traversal of each scene gives the next subgoal, localised on from drifting "
+        "odometry: docs/route.md and docs/evaluation.md, \"Settings\")"
+        + (f" — except the section \"Table main-results, image-goal setting\" (the goal "
+           f"image alone), {res.sizes['image_episodes']} episodes per suite and method"
+           if res.image_rows else "") + ".", ""]
     return "\n".join(lines)
 
 

@@ -47,7 +47,7 @@ LAYERS: tuple[frozenset[str], ...] = tuple(frozenset(g) for g in (
     {"baselines", "risk"},
     {"assembly"},
     {"eval", "faults"},
-    {"calibrate", "ecosystem"},
+    {"calibrate", "deploy", "ecosystem"},
     {"cli"},
     {ROOT},
 ))

@@ -96,6 +96,10 @@ class Ros2Plant:
         self._posture_cmd = n.publisher(t.posture_cmd, wire.FLOAT64)
         self._done = n.publisher(t.done, wire.STRING)
 
+    @property
+    def ground_truth_topic(self) -> str:
+        return self.topics.ground_truth
+
     # ------------------------------------------------------------------ time
     def now(self) -> float:
         """Seconds since ``origin`` on the system clock (the clock of ROS header stamps)."""

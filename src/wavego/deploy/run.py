@@ -3,8 +3,10 @@
     from wavego.deploy.run import deploy_episode
     result = deploy_episode(episode, RunConfig(), "ros2", Path("runs/deploy"))
 
-The plant is ``ros2`` (a robot or ``wavego sim serve`` over Zenoh, `Ros2Plant`) or ``sim``
-(the MuJoCo world in this process, ticked once per wall-clock period). The episode is also
+The plant is ``ros2`` (a robot or ``wavego sim serve`` over Zenoh, `Ros2Plant`),
+``unitree`` (a Go2-W or ``wavego sim serve --plant unitree`` on the Unitree SDK2 wire over
+CycloneDDS, `UnitreePlant`) or ``sim`` (the MuJoCo world in this process, ticked once per
+wall-clock period). The episode is also
 built here: the goal image, the route memory and, for the reference predictor, the map.
 Writes ``audit.jsonl`` (every dispatch and rejection), ``timing.jsonl`` (every overrun)
 and ``deploy.json`` (counters, loop timing, plug-in latencies, the plant's repairs).
@@ -16,7 +18,7 @@ import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import numpy as np
 
@@ -48,7 +50,31 @@ from wavego.sim.world import World
 from wavego.teach.cache import RouteCache
 from wavego.types import Command, CommandKind, Observation, Subgoal
 
-PLANTS = ("ros2", "sim")
+if TYPE_CHECKING:
+    from wavego.deploy.dds_link import DdsLink
+    from wavego.deploy.unitree_serve import UnitreeTopics
+
+PLANTS = ("ros2", "unitree", "sim")
+
+
+class _WirePlant(Protocol):
+    """What the deploy reads of a plant on a wire (`Ros2Plant`, `UnitreePlant`)."""
+
+    origin: float
+    bad_messages: int
+    last_bad: str | None
+    ground_truth: dict[str, Any] | None
+
+    @property
+    def ground_truth_topic(self) -> str: ...
+    @property
+    def odometry(self) -> tuple[float, float, float]: ...
+    def now(self) -> float: ...
+    def wait_ready(self, timeout: float) -> None: ...
+    def observe(self) -> Observation: ...
+    def send(self, command: Command) -> None: ...
+    def declare_done(self) -> None: ...
+    def close(self) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -108,7 +134,8 @@ def timing_figures(stats: LoopStats) -> dict[str, float]:
 def deploy_episode(episode: EpisodeSpec, config: RunConfig, plant_name: str, out: Path, *,
                    link: ZenohLink | None = None, topics: Ros2Topics | None = None,
                    wait_s: float = 5.0, max_s: float | None = None,
-                   wall: WallClockConfig | None = None) -> DeployResult:
+                   wall: WallClockConfig | None = None, dds: DdsLink | None = None,
+                   unitree_topics: UnitreeTopics | None = None) -> DeployResult:
     """Run ``episode`` on the plant ``plant_name`` in wall-clock time; see the module doc."""
     if plant_name not in PLANTS:
         raise ConfigError("plant", plant_name, f"must be one of {PLANTS}")
@@ -116,11 +143,17 @@ def deploy_episode(episode: EpisodeSpec, config: RunConfig, plant_name: str, out
     for name in ("audit.jsonl", "timing.jsonl"):
         (out / name).unlink(missing_ok=True)
     _, shadow, first = episode_world(episode, config.seed)
-    ros: Ros2Plant | None = None
-    plant: Ros2Plant | SimWirePlant
+    ros: _WirePlant | None = None
+    plant: _WirePlant | SimWirePlant
+    truth = config.predictor == "reference"
     if plant_name == "ros2":
-        ros = Ros2Plant(link or ZenohLink(), topics,
-                        ground_truth=config.predictor == "reference")
+        ros = Ros2Plant(link or ZenohLink(), topics, ground_truth=truth)
+        plant = ros
+    elif plant_name == "unitree":
+        from wavego.deploy.dds_link import DdsLink
+        from wavego.deploy.unitree_plant import UnitreePlant
+
+        ros = UnitreePlant(dds or DdsLink(), unitree_topics, ground_truth=truth)
         plant = ros
     else:
         plant = SimWirePlant(shadow)
@@ -170,8 +203,8 @@ def deploy_episode(episode: EpisodeSpec, config: RunConfig, plant_name: str, out
                 predictor_latency_p50_ms=float(np.median(lat) * 1e3) if lat else None,
                 obs_to_command_p95_ms=float(np.percentile(ages, 95) * 1e3) if ages else None,
                 runtime=rt.counters.to_dict(),
-                plant_counters={"bad_messages": ros.bad_messages, "last_bad": ros.last_bad}
-                if ros is not None else cast(SimWirePlant, plant).plant.counters.to_dict())
+                plant_counters=_counters(ros) if ros is not None
+                else cast(SimWirePlant, plant).plant.counters.to_dict())
     finally:
         if ros is not None:
             ros.close()
@@ -179,8 +212,16 @@ def deploy_episode(episode: EpisodeSpec, config: RunConfig, plant_name: str, out
     return result
 
 
-def _predictor(config: RunConfig, episode: EpisodeSpec, shadow: World, ros: Ros2Plant | None,
-               wait_s: float) -> Predictor:
+def _counters(ros: _WirePlant) -> dict[str, Any]:
+    out: dict[str, Any] = {"bad_messages": ros.bad_messages, "last_bad": ros.last_bad}
+    for name in ("rejected", "last_rejected"):  # the Unitree plant's sport-service answers
+        if hasattr(ros, name):
+            out[name] = getattr(ros, name)
+    return out
+
+
+def _predictor(config: RunConfig, episode: EpisodeSpec, shadow: World,
+               ros: _WirePlant | None, wait_s: float) -> Predictor:
     """The predictor; over the wire the reference one reads the served ground truth."""
     if config.predictor != "reference" or ros is None:
         return make_predictor(config, shadow, episode)
@@ -188,14 +229,14 @@ def _predictor(config: RunConfig, episode: EpisodeSpec, shadow: World, ros: Ros2
     while ros.ground_truth is None and time.monotonic() < end:
         time.sleep(0.02)
     if ros.ground_truth is None:
-        raise PlantUnavailable(f"the reference predictor needs {ros.topics.ground_truth} "
+        raise PlantUnavailable(f"the reference predictor needs {ros.ground_truth_topic} "
                                "(wavego sim serve publishes it); nothing arrived")
     view = GroundTruthWorld(shadow, lambda: ros.ground_truth, ros.origin)
     # duck-typed: the predictor reads cfg, scene, grid, pose(), mode, time, movers only
     return ReferencePredictor(cast(World, view), episode)
 
 
-def _route(config: RunConfig, episode: EpisodeSpec, shadow: World, ros: Ros2Plant | None
+def _route(config: RunConfig, episode: EpisodeSpec, shadow: World, ros: _WirePlant | None
            ) -> LiveRoute | None:
     """The route memory, localised on from the plant's odometry (route setting)."""
     if config.setting is Setting.IMAGE:

@@ -18,6 +18,7 @@ import json
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -50,8 +51,8 @@ class ServeStats:
         return dict(vars(self))
 
 
-class _Inbox:
-    """The latest command of each kind, written by zenoh's threads."""
+class Inbox:
+    """The latest command of each kind, written by the middleware's threads."""
 
     def __init__(self) -> None:
         self.lock = threading.Lock()
@@ -81,7 +82,7 @@ def serve_ros2(episode: EpisodeSpec, link: ZenohLink, topics: Ros2Topics | None 
     env, world, _ = episode_world(episode, seed)
     stop = stop or threading.Event()
     stats = ServeStats()
-    inbox = _Inbox()
+    inbox = Inbox()
     node = Ros2Node("wavego_sim", link, listen=True)
     try:
         _wire_inbox(node, t, inbox)
@@ -90,14 +91,18 @@ def serve_ros2(episode: EpisodeSpec, link: ZenohLink, topics: Ros2Topics | None 
             ("scan", t.scan, wire.LASER), ("odom", t.odom, wire.ODOMETRY),
             ("mode", t.mode_state, wire.STRING), ("truth", t.ground_truth, wire.STRING),
             ("state", t.sim_state, wire.STRING))}
-        _loop(env, world, episode, t, pubs, inbox, stats, stop, max_s)
+        last: dict[str, float] = {}
+
+        def publish(w: World, offset: float, expired: bool) -> None:
+            _publish(w, t, pubs, last, offset, expired)
+        run_world(env, world, episode, publish, inbox, stats, stop, max_s)
     finally:
         node.close()
     stats.metrics = env.metrics().as_dict()
     return stats
 
 
-def _wire_inbox(node: Ros2Node, t: Ros2Topics, inbox: _Inbox) -> None:
+def _wire_inbox(node: Ros2Node, t: Ros2Topics, inbox: Inbox) -> None:
     def bad(_: str) -> None:
         with inbox.lock:
             inbox.bad_msgs += 1
@@ -139,14 +144,17 @@ def _wire_inbox(node: Ros2Node, t: Ros2Topics, inbox: _Inbox) -> None:
     node.subscribe(t.done, wire.STRING, on_done, bad)
 
 
-def _loop(env: ImageNavEnv, world: World, episode: EpisodeSpec, t: Ros2Topics,
-          pubs: dict[str, Any], inbox: _Inbox, stats: ServeStats, stop: threading.Event,
-          max_s: float | None) -> None:
+def run_world(env: ImageNavEnv, world: World, episode: EpisodeSpec,
+              publish: Callable[[World, float, bool], None], inbox: Inbox, stats: ServeStats,
+              stop: threading.Event, max_s: float | None) -> None:
+    """Tick ``world`` one controller period per period of the clock, obeying ``inbox``
+    (a tick without a new drive passes none: the controller's TTL watchdog stops the
+    robot); after each tick ``publish(world, offset, ttl_expired)``, with ``offset`` the
+    system time of world time 0."""
     ttl = world.cfg.controller.robot.command_ttl
     w0 = world.time
     origin = time.time()
     mono0 = time.monotonic()
-    last: dict[str, float] = {}
     last_drive_t = -math.inf
     stopped = True
     end_s = episode.timeout_s if max_s is None else min(episode.timeout_s, w0 + max_s)
@@ -180,7 +188,7 @@ def _loop(env: ImageNavEnv, world: World, episode: EpisodeSpec, t: Ros2Topics,
         if expired and not stopped:
             stopped = True
             stats.ttl_stops += 1
-        _publish(world, t, pubs, last, origin - w0, expired)
+        publish(world, origin - w0, expired)
 
 
 def _publish(world: World, t: Ros2Topics, pubs: dict[str, Any], last: dict[str, float],
@@ -208,13 +216,22 @@ def _publish(world: World, t: Ros2Topics, pubs: dict[str, Any], last: dict[str, 
         pubs["mode"](wire.string(json.dumps({"mode": p.mode.value,
                                              "transition_target": target})))
     now = offset + world.time
+    pubs["truth"](wire.string(truth_json(world, now)))
+    pubs["state"](wire.string(state_json(world, now, expired)))
+
+
+def truth_json(world: World, now: float) -> str:
+    """The privileged ground truth at system time ``now``: true pose, mode, movers."""
     movers = []
     for mv in world.movers:
         x0, y0 = mv.position_at(world.time)
         x1, y1 = mv.position_at(world.time + 0.1)
         movers.append([x0, y0, (x1 - x0) / 0.1, (y1 - y0) / 0.1, float(mv.radius)])
-    pubs["truth"](wire.string(json.dumps({"stamp": now, "pose": list(world.pose()),
-                                          "mode": world.mode.value, "movers": movers})))
-    pubs["state"](wire.string(json.dumps({"stamp": now, "ttl_expired": expired,
-                                          "setpoint": list(world.controller.setpoint),
-                                          "speed": world.speed()})))
+    return json.dumps({"stamp": now, "pose": list(world.pose()), "mode": world.mode.value,
+                       "movers": movers})
+
+
+def state_json(world: World, now: float, expired: bool) -> str:
+    """The served robot's TTL watchdog and velocity set-point (what the tests watch)."""
+    return json.dumps({"stamp": now, "ttl_expired": expired,
+                       "setpoint": list(world.controller.setpoint), "speed": world.speed()})

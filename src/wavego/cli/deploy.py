@@ -6,7 +6,8 @@ topics on Zenoh, or the simulator in this process.
     wavego sim serve --plant unitree --suite id --episode 0 &
     wavego deploy --plant unitree --suite id --episode 0 --out runs/deploy-unitree
 
-Writes OUT/audit.jsonl, OUT/timing.jsonl (every tick overrun) and OUT/deploy.json. With no
+Writes OUT/audit.jsonl, OUT/timing.jsonl (every tick overrun), OUT/deploy.mcap (commands,
+sensors and executor decisions; Foxglove opens it) and OUT/deploy.json. With no
 robot answering on ``--endpoint`` within ``--wait-s`` it stops with an error naming the
 silent topics. Loopback by default; a real robot's address is an explicit ``--endpoint``
 (ROS 2) or ``--iface`` (Unitree: CycloneDDS on that interface; default lo, multicast off).
@@ -51,6 +52,8 @@ def main(argv: Sequence[str]) -> int:
                    help="seconds to wait for the robot's sensor topics at start")
     p.add_argument("--max-s", type=float, default=None, help="stop after this many seconds")
     p.add_argument("--out", type=Path, default=Path("runs/deploy"), help="output folder")
+    p.add_argument("--no-record", action="store_true",
+                   help="do not write OUT/deploy.mcap (commands, sensors, executor decisions)")
     args = p.parse_args(list(argv))
     sys.setswitchinterval(0.0005)  # the tick thread waits at most 0.5 ms for the GIL
     episode = load_episodes(args, args.episode)[0]
@@ -59,7 +62,8 @@ def main(argv: Sequence[str]) -> int:
     r = deploy_episode(episode, config, args.plant, args.out,
                        link=ZenohLink(args.endpoint, args.domain),
                        topics=Ros2Topics(stamped_cmd=args.stamped_cmd), wait_s=args.wait_s,
-                       max_s=args.max_s, dds=DdsLink(args.iface, args.dds_domain))
+                       max_s=args.max_s, dds=DdsLink(args.iface, args.dds_domain),
+                       record=not args.no_record)
     print(f"{r.episode_id}: done={r.done_declared} ticks={r.ticks} overruns={r.overruns} "
           f"period p50/p99={r.period_p50_ms:.2f}/{r.period_p99_ms:.2f} ms "
           f"jitter p99={r.jitter_p99_ms:.2f} ms late_predictions={r.late_predictions} "

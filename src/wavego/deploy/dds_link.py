@@ -139,6 +139,7 @@ class DdsNode:
         that does not decode or whose handler raises is counted through ``on_bad``.
         Best effort, keep last 4: it matches a writer of either reliability."""
         from cyclonedds.core import Listener
+        from cyclonedds.internal import InvalidSample
         from cyclonedds.sub import DataReader
 
         def available(reader: Any) -> None:
@@ -148,6 +149,8 @@ class DdsNode:
                 on_bad(f"{name}: {err!r}"[:200])
                 return
             for s in samples:
+                if isinstance(s, InvalidSample):  # an instance-state change (writer gone)
+                    continue
                 try:
                     on_msg(s)
                 except Exception as err:  # a bad value is counted, never raised into DDS

@@ -8,8 +8,10 @@ The plant is ``ros2`` (a robot or ``wavego sim serve`` over Zenoh, `Ros2Plant`),
 CycloneDDS, `UnitreePlant`) or ``sim`` (the MuJoCo world in this process, ticked once per
 wall-clock period). The episode is also
 built here: the goal image, the route memory and, for the reference predictor, the map.
-Writes ``audit.jsonl`` (every dispatch and rejection), ``timing.jsonl`` (every overrun)
-and ``deploy.json`` (counters, loop timing, plug-in latencies, the plant's repairs).
+Writes ``audit.jsonl`` (every dispatch and rejection), ``timing.jsonl`` (every overrun),
+``deploy.mcap`` (commands, sensors and executor decisions, `recording.McapRecorder`; off
+with ``record=False``) and ``deploy.json`` (counters, loop timing, plug-in latencies, the
+plant's repairs, the recorded message counts).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from wavego.assembly import (
     make_risk_estimator,
     make_selector,
 )
+from wavego.deploy.recording import McapRecorder, TeeAudit
 from wavego.deploy.ros2_node import Ros2Topics
 from wavego.deploy.ros2_plant import Ros2Plant
 from wavego.deploy.serve import episode_world
@@ -100,6 +103,7 @@ class DeployResult:
     obs_to_command_p95_ms: float | None
     runtime: dict[str, Any]
     plant_counters: dict[str, Any]
+    recorded: dict[str, int]  # deploy.mcap: messages per channel ({} when not recording)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -135,12 +139,13 @@ def deploy_episode(episode: EpisodeSpec, config: RunConfig, plant_name: str, out
                    link: ZenohLink | None = None, topics: Ros2Topics | None = None,
                    wait_s: float = 5.0, max_s: float | None = None,
                    wall: WallClockConfig | None = None, dds: DdsLink | None = None,
-                   unitree_topics: UnitreeTopics | None = None) -> DeployResult:
+                   unitree_topics: UnitreeTopics | None = None,
+                   record: bool = True) -> DeployResult:
     """Run ``episode`` on the plant ``plant_name`` in wall-clock time; see the module doc."""
     if plant_name not in PLANTS:
         raise ConfigError("plant", plant_name, f"must be one of {PLANTS}")
     out.mkdir(parents=True, exist_ok=True)
-    for name in ("audit.jsonl", "timing.jsonl"):
+    for name in ("audit.jsonl", "timing.jsonl", "deploy.mcap"):
         (out / name).unlink(missing_ok=True)
     _, shadow, first = episode_world(episode, config.seed)
     ros: _WirePlant | None = None
@@ -157,9 +162,16 @@ def deploy_episode(episode: EpisodeSpec, config: RunConfig, plant_name: str, out
         plant = ros
     else:
         plant = SimWirePlant(shadow)
+    recorder: McapRecorder | None = None
     try:
         if ros is not None:
             ros.wait_ready(wait_s)
+        if record:
+            wired = ros
+            recorder = McapRecorder(out / "deploy.mcap",
+                                    wired.origin if wired is not None else time.time(),
+                                    (lambda: wired.odometry) if wired is not None
+                                    else shadow.odometry)
         predictor = _predictor(config, episode, shadow, ros, wait_s)
         route = _route(config, episode, shadow, ros)
         start = initial_task_state(episode.terminal_mode,
@@ -169,14 +181,23 @@ def deploy_episode(episode: EpisodeSpec, config: RunConfig, plant_name: str, out
                 predictor=predictor, risk=make_risk_estimator(config),
                 selector=make_selector(config), goal_image=first["goal_rgb"],
                 task_state=start, reasoner=make_reasoner(config, route),
-                config=runtime_config(config, episode), audit=audit, wall=wall) as rt:
+                config=runtime_config(config, episode),
+                audit=audit if recorder is None else TeeAudit(audit, recorder),
+                wall=wall) as rt:
+            last_t = [0.0]
+
             def overrun(o: Overrun) -> None:
                 timing.write(json.dumps(asdict(o)) + "\n")
                 timing.flush()
+                if recorder is not None:
+                    recorder.overrun(o, last_t[0])
 
             ages: list[float] = []
 
             def published(obs: Observation, cmd: Command) -> None:
+                last_t[0] = cmd.stamp
+                if recorder is not None:
+                    recorder.tick(obs, cmd, cmd.stamp)
                 if ros is not None:
                     newest = max(obs.rgbd_stamp, obs.lidar_stamp, obs.proprio.stamp)
                     ages.append(ros.now() - newest)
@@ -204,8 +225,11 @@ def deploy_episode(episode: EpisodeSpec, config: RunConfig, plant_name: str, out
                 obs_to_command_p95_ms=float(np.percentile(ages, 95) * 1e3) if ages else None,
                 runtime=rt.counters.to_dict(),
                 plant_counters=_counters(ros) if ros is not None
-                else cast(SimWirePlant, plant).plant.counters.to_dict())
+                else cast(SimWirePlant, plant).plant.counters.to_dict(),
+                recorded=dict(recorder.counts) if recorder is not None else {})
     finally:
+        if recorder is not None:
+            recorder.close()
         if ros is not None:
             ros.close()
     write_json_atomic(out / "deploy.json", result.to_dict())

@@ -3,11 +3,15 @@
     from wavego.deploy.run import deploy_episode
     result = deploy_episode(episode, RunConfig(), "ros2", Path("runs/deploy"))
 
-The plant is ``ros2`` (a robot or ``wavego sim serve`` over Zenoh, `Ros2Plant`) or ``sim``
-(the MuJoCo world in this process, ticked once per wall-clock period). The episode is also
+The plant is ``ros2`` (a robot or ``wavego sim serve`` over Zenoh, `Ros2Plant`),
+``unitree`` (a Go2-W or ``wavego sim serve --plant unitree`` on the Unitree SDK2 wire over
+CycloneDDS, `UnitreePlant`) or ``sim`` (the MuJoCo world in this process, ticked once per
+wall-clock period). The episode is also
 built here: the goal image, the route memory and, for the reference predictor, the map.
-Writes ``audit.jsonl`` (every dispatch and rejection), ``timing.jsonl`` (every overrun)
-and ``deploy.json`` (counters, loop timing, plug-in latencies, the plant's repairs).
+Writes ``audit.jsonl`` (every dispatch and rejection), ``timing.jsonl`` (every overrun),
+``deploy.mcap`` (commands, sensors and executor decisions, `recording.McapRecorder`; off
+with ``record=False``) and ``deploy.json`` (counters, loop timing, plug-in latencies, the
+plant's repairs, the recorded message counts).
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import numpy as np
 
@@ -28,6 +32,7 @@ from wavego.assembly import (
     make_risk_estimator,
     make_selector,
 )
+from wavego.deploy.recording import McapRecorder, TeeAudit
 from wavego.deploy.ros2_node import Ros2Topics
 from wavego.deploy.ros2_plant import Ros2Plant
 from wavego.deploy.serve import episode_world
@@ -48,7 +53,31 @@ from wavego.sim.world import World
 from wavego.teach.cache import RouteCache
 from wavego.types import Command, CommandKind, Observation, Subgoal
 
-PLANTS = ("ros2", "sim")
+if TYPE_CHECKING:
+    from wavego.deploy.dds_link import DdsLink
+    from wavego.deploy.unitree_serve import UnitreeTopics
+
+PLANTS = ("ros2", "unitree", "sim")
+
+
+class _WirePlant(Protocol):
+    """What the deploy reads of a plant on a wire (`Ros2Plant`, `UnitreePlant`)."""
+
+    origin: float
+    bad_messages: int
+    last_bad: str | None
+    ground_truth: dict[str, Any] | None
+
+    @property
+    def ground_truth_topic(self) -> str: ...
+    @property
+    def odometry(self) -> tuple[float, float, float]: ...
+    def now(self) -> float: ...
+    def wait_ready(self, timeout: float) -> None: ...
+    def observe(self) -> Observation: ...
+    def send(self, command: Command) -> None: ...
+    def declare_done(self) -> None: ...
+    def close(self) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -74,6 +103,7 @@ class DeployResult:
     obs_to_command_p95_ms: float | None
     runtime: dict[str, Any]
     plant_counters: dict[str, Any]
+    recorded: dict[str, int]  # deploy.mcap: messages per channel ({} when not recording)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -108,25 +138,40 @@ def timing_figures(stats: LoopStats) -> dict[str, float]:
 def deploy_episode(episode: EpisodeSpec, config: RunConfig, plant_name: str, out: Path, *,
                    link: ZenohLink | None = None, topics: Ros2Topics | None = None,
                    wait_s: float = 5.0, max_s: float | None = None,
-                   wall: WallClockConfig | None = None) -> DeployResult:
+                   wall: WallClockConfig | None = None, dds: DdsLink | None = None,
+                   unitree_topics: UnitreeTopics | None = None,
+                   record: bool = True) -> DeployResult:
     """Run ``episode`` on the plant ``plant_name`` in wall-clock time; see the module doc."""
     if plant_name not in PLANTS:
         raise ConfigError("plant", plant_name, f"must be one of {PLANTS}")
     out.mkdir(parents=True, exist_ok=True)
-    for name in ("audit.jsonl", "timing.jsonl"):
+    for name in ("audit.jsonl", "timing.jsonl", "deploy.mcap"):
         (out / name).unlink(missing_ok=True)
     _, shadow, first = episode_world(episode, config.seed)
-    ros: Ros2Plant | None = None
-    plant: Ros2Plant | SimWirePlant
+    ros: _WirePlant | None = None
+    plant: _WirePlant | SimWirePlant
+    truth = config.predictor == "reference"
     if plant_name == "ros2":
-        ros = Ros2Plant(link or ZenohLink(), topics,
-                        ground_truth=config.predictor == "reference")
+        ros = Ros2Plant(link or ZenohLink(), topics, ground_truth=truth)
+        plant = ros
+    elif plant_name == "unitree":
+        from wavego.deploy.dds_link import DdsLink
+        from wavego.deploy.unitree_plant import UnitreePlant
+
+        ros = UnitreePlant(dds or DdsLink(), unitree_topics, ground_truth=truth)
         plant = ros
     else:
         plant = SimWirePlant(shadow)
+    recorder: McapRecorder | None = None
     try:
         if ros is not None:
             ros.wait_ready(wait_s)
+        if record:
+            wired = ros
+            recorder = McapRecorder(out / "deploy.mcap",
+                                    wired.origin if wired is not None else time.time(),
+                                    (lambda: wired.odometry) if wired is not None
+                                    else shadow.odometry)
         predictor = _predictor(config, episode, shadow, ros, wait_s)
         route = _route(config, episode, shadow, ros)
         start = initial_task_state(episode.terminal_mode,
@@ -136,14 +181,23 @@ def deploy_episode(episode: EpisodeSpec, config: RunConfig, plant_name: str, out
                 predictor=predictor, risk=make_risk_estimator(config),
                 selector=make_selector(config), goal_image=first["goal_rgb"],
                 task_state=start, reasoner=make_reasoner(config, route),
-                config=runtime_config(config, episode), audit=audit, wall=wall) as rt:
+                config=runtime_config(config, episode),
+                audit=audit if recorder is None else TeeAudit(audit, recorder),
+                wall=wall) as rt:
+            last_t = [0.0]
+
             def overrun(o: Overrun) -> None:
                 timing.write(json.dumps(asdict(o)) + "\n")
                 timing.flush()
+                if recorder is not None:
+                    recorder.overrun(o, last_t[0])
 
             ages: list[float] = []
 
             def published(obs: Observation, cmd: Command) -> None:
+                last_t[0] = cmd.stamp
+                if recorder is not None:
+                    recorder.tick(obs, cmd, cmd.stamp)
                 if ros is not None:
                     newest = max(obs.rgbd_stamp, obs.lidar_stamp, obs.proprio.stamp)
                     ages.append(ros.now() - newest)
@@ -170,17 +224,28 @@ def deploy_episode(episode: EpisodeSpec, config: RunConfig, plant_name: str, out
                 predictor_latency_p50_ms=float(np.median(lat) * 1e3) if lat else None,
                 obs_to_command_p95_ms=float(np.percentile(ages, 95) * 1e3) if ages else None,
                 runtime=rt.counters.to_dict(),
-                plant_counters={"bad_messages": ros.bad_messages, "last_bad": ros.last_bad}
-                if ros is not None else cast(SimWirePlant, plant).plant.counters.to_dict())
+                plant_counters=_counters(ros) if ros is not None
+                else cast(SimWirePlant, plant).plant.counters.to_dict(),
+                recorded=dict(recorder.counts) if recorder is not None else {})
     finally:
+        if recorder is not None:
+            recorder.close()
         if ros is not None:
             ros.close()
     write_json_atomic(out / "deploy.json", result.to_dict())
     return result
 
 
-def _predictor(config: RunConfig, episode: EpisodeSpec, shadow: World, ros: Ros2Plant | None,
-               wait_s: float) -> Predictor:
+def _counters(ros: _WirePlant) -> dict[str, Any]:
+    out: dict[str, Any] = {"bad_messages": ros.bad_messages, "last_bad": ros.last_bad}
+    for name in ("rejected", "last_rejected"):  # the Unitree plant's sport-service answers
+        if hasattr(ros, name):
+            out[name] = getattr(ros, name)
+    return out
+
+
+def _predictor(config: RunConfig, episode: EpisodeSpec, shadow: World,
+               ros: _WirePlant | None, wait_s: float) -> Predictor:
     """The predictor; over the wire the reference one reads the served ground truth."""
     if config.predictor != "reference" or ros is None:
         return make_predictor(config, shadow, episode)
@@ -188,14 +253,14 @@ def _predictor(config: RunConfig, episode: EpisodeSpec, shadow: World, ros: Ros2
     while ros.ground_truth is None and time.monotonic() < end:
         time.sleep(0.02)
     if ros.ground_truth is None:
-        raise PlantUnavailable(f"the reference predictor needs {ros.topics.ground_truth} "
+        raise PlantUnavailable(f"the reference predictor needs {ros.ground_truth_topic} "
                                "(wavego sim serve publishes it); nothing arrived")
     view = GroundTruthWorld(shadow, lambda: ros.ground_truth, ros.origin)
     # duck-typed: the predictor reads cfg, scene, grid, pose(), mode, time, movers only
     return ReferencePredictor(cast(World, view), episode)
 
 
-def _route(config: RunConfig, episode: EpisodeSpec, shadow: World, ros: Ros2Plant | None
+def _route(config: RunConfig, episode: EpisodeSpec, shadow: World, ros: _WirePlant | None
            ) -> LiveRoute | None:
     """The route memory, localised on from the plant's odometry (route setting)."""
     if config.setting is Setting.IMAGE:

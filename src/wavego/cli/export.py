@@ -1,11 +1,15 @@
 """`wavego export`: the shipped formats other tools read.
 
     wavego export onnx --ckpt checkpoints/predictor --out out/predictor.onnx
+    wavego export lerobot --data data/train --data data/dagger1 --out out/lerobot
 
 ``onnx``: the predictor's batch-1 inference graph (static shapes, inputs named after
 `ModelInputs`, outputs `OUTPUT_NAMES`), then the agreement check — the largest
 |onnxruntime - torch| over the raw outputs of a few synthetic contexts — printed, and exit
 status 1 when it exceeds `ATOL`.
+
+``lerobot``: the episodes of one or more collection folders (expert and on-policy shards, in
+the order given) as a LeRobotDataset v3 folder (`wavego.ecosystem.lerobot_v3`).
 """
 
 from __future__ import annotations
@@ -38,6 +42,15 @@ def _onnx(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
+def _lerobot(args: argparse.Namespace) -> int:
+    from wavego.ecosystem.lerobot_v3 import export_lerobot
+
+    done = export_lerobot(args.data, args.out)
+    print(f"wrote {done.root}: LeRobotDataset v3, {done.episodes} episodes, {done.frames} "
+          f"frames at {done.fps} fps, {done.bytes / 1e6:.2f} MB, {done.seconds:.1f} s")
+    return 0
+
+
 def _positive(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -57,6 +70,12 @@ def main(argv: Sequence[str]) -> int:
     o.add_argument("--seed", type=int, default=0, help="seed of those contexts (default 0)")
     o.add_argument("--threads", type=_positive, default=1, help="torch/onnxruntime threads")
     o.set_defaults(run=_onnx)
+    r = sub.add_parser("lerobot", help="collected episodes as a LeRobotDataset v3")
+    r.add_argument("--data", type=Path, action="append", required=True,
+                   help="a `wavego collect` folder (repeat: expert plus on-policy rounds)")
+    r.add_argument("--out", type=Path, required=True,
+                   help="the dataset folder to write (new or empty)")
+    r.set_defaults(run=_lerobot)
     args = p.parse_args(list(argv))
     rc: int = args.run(args)
     return rc

@@ -93,6 +93,9 @@ VERB_LIST: tuple[Verb, ...] = (
     Verb("export onnx", "wavego.cli.export",
          "the predictor's inference graph as ONNX, with the torch agreement check",
          route="export"),
+    Verb("export lerobot", "wavego.cli.export",
+         "collected episodes (expert, on-policy) as a LeRobotDataset v3: parquet + mp4",
+         route="export"),
 )
 DEFAULT_ARGS = ("reproduce", "--quick")  # what a bare `wavego` runs: the main job
 

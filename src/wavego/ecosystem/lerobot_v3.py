@@ -63,7 +63,7 @@ ROBOT_TYPE = "wavego_wheel_legged"
 TASK = "navigate to the place shown in observation.images.goal"
 VIDEO_KEYS = ("observation.images.rgb", "observation.images.goal")
 ACTION_NAMES = ["vx", "vy", "wz", "posture"]
-VCODEC, PIX_FMT = "h264", "yuv420p"
+VCODEC, PIX_FMT = "h264", "yuv420p"  # as LeRobot records the codec: its canonical name
 
 
 @dataclass(frozen=True)
@@ -124,7 +124,10 @@ def _features(side: int, beams: int, fps: int) -> dict[str, dict[str, Any]]:
     return feats
 
 
-def _collections(data: Sequence[Path]) -> list[tuple[Path, list[tuple[Path, str, tuple[str, ...]]]]]:
+_Shard = tuple[Path, str, tuple[str, ...]]  # path, sha256, episode ids
+
+
+def _collections(data: Sequence[Path]) -> list[tuple[Path, list[_Shard]]]:
     """Each folder with its shards (path, sha256, episode ids); a non-collection refused."""
     if not data:
         raise ConfigError("data", list(data), "name at least one collection folder")
@@ -144,7 +147,9 @@ def _collections(data: Sequence[Path]) -> list[tuple[Path, list[tuple[Path, str,
 def _episodes(data: Sequence[Path]) -> Iterator[_Episode]:
     for source, (folder, shards) in enumerate(_collections(data)):
         manifest = folder / "manifest.json"
-        policy = read_json(manifest).get("config", {}).get("policy") if manifest.exists() else None
+        record = read_json(manifest).get("config", {}).get("record", {}) \
+            if manifest.exists() else {}
+        on_policy = record.get("policy") is not None  # `wavego collect --policy`
         for path, sha, ids in shards:
             ts = fill_optional(read_shard(path, sha))
             fo, so = ts["episode.frame_offset"], ts["episode.step_offset"]
@@ -176,7 +181,7 @@ def _episodes(data: Sequence[Path]) -> Iterator[_Episode]:
                 }
                 meta = {"wavego/episode_id": ids[e] if e < len(ids) else "",
                         "wavego/source": str(folder), "wavego/source_index": source,
-                        "wavego/on_policy": policy is not None,
+                        "wavego/on_policy": on_policy,
                         "wavego/collection_index": int(ts["episode.index"][e]),
                         "wavego/scene_seed": int(ts["episode.scene_seed"][e]),
                         "wavego/success": success,
@@ -206,9 +211,11 @@ class _VideoWriter:
         import av
 
         path.parent.mkdir(parents=True, exist_ok=True)
-        self._box = av.open(str(path), "w")
-        self._stream = self._box.add_stream(VCODEC, rate=fps,
-                                            options={"crf": "18", "g": "2"})
+        self._box: Any = av.open(str(path), "w")
+        # crf 18: near-lossless at 64 px; g 2: a keyframe every 2 frames (LeRobot's default
+        # GOP, so a random frame decodes fast)
+        self._stream: Any = self._box.add_stream("libx264", rate=fps,
+                                                 options={"crf": "18", "g": "2"})
         self._stream.width = self._stream.height = side
         self._stream.pix_fmt = PIX_FMT
         self.frames = 0

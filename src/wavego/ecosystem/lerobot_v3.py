@@ -17,9 +17,11 @@ written here with pyarrow and av, since `lerobot` itself does not install beside
   the goal image repeated on every frame, ``observation.images.goal``), episodes back to back.
 
 A frame is one command step t of an episode (T per episode; the observation after the last
-command has no action and is left out): the observation at t and the expert's label for t as
-``action`` (vx, vy, wz, posture) with ``action.mode`` / ``action.mode_event`` / ``action.done``,
-the command the robot actually got (``action.executed``), and the step's annotations. Depth is
+command has no action and is left out): the observation at t; the expert's label for t as
+``action`` (vx, vy, wz, posture), its mode as ``label.mode`` / ``label.mode_event`` /
+``label.done``; the command the robot actually got (``executed.action``,
+``executed.mode_event``); the step's annotations. Only ``action`` starts with "action": LeRobot
+takes every such key as a policy output, and every ``observation.*`` key as an input. Depth is
 lossless: a float32 (S, S) feature in metres, not a video (a lossy 8-bit video would lose the
 range). ``next.done`` marks an episode's last frame, ``next.success`` the last frame of a
 successful episode.
@@ -105,11 +107,11 @@ def _features(side: int, beams: int, fps: int) -> dict[str, dict[str, Any]]:
         "observation.task_state": f("float32", (TASK_DIM,)),
         "observation.time": f("float64", (1,)),
         "action": f("float32", (4,), ACTION_NAMES),
-        "action.mode": f("int64", (1,)),
-        "action.mode_event": f("int64", (1,)),
-        "action.done": f("bool", (1,)),
-        "action.executed": f("float32", (4,), ACTION_NAMES),
-        "action.executed_mode_event": f("int64", (1,)),
+        "label.mode": f("int64", (1,)),
+        "label.mode_event": f("int64", (1,)),
+        "label.done": f("bool", (1,)),
+        "executed.action": f("float32", (4,), ACTION_NAMES),
+        "executed.mode_event": f("int64", (1,)),
         "annotation.event": f("int64", (1,)),
         "annotation.collided": f("bool", (1,)),
         "annotation.phase": f("int64", (1,)),
@@ -168,11 +170,11 @@ def _episodes(data: Sequence[Path]) -> Iterator[_Episode]:
                     "observation.task_state": ts["step.task_state"][st],
                     "observation.time": ts["frame.time"][fr],
                     "action": ts["step.label_action"][st],
-                    "action.mode": ts["step.label_mode"][st].astype(np.int64),
-                    "action.mode_event": ts["step.label_event"][st].astype(np.int64),
-                    "action.done": ts["step.label_done"][st].astype(bool),
-                    "action.executed": ts["step.exec_action"][st],
-                    "action.executed_mode_event": ts["step.exec_event"][st].astype(np.int64),
+                    "label.mode": ts["step.label_mode"][st].astype(np.int64),
+                    "label.mode_event": ts["step.label_event"][st].astype(np.int64),
+                    "label.done": ts["step.label_done"][st].astype(bool),
+                    "executed.action": ts["step.exec_action"][st],
+                    "executed.mode_event": ts["step.exec_event"][st].astype(np.int64),
                     "annotation.event": ts["step.event"][st].astype(np.int64),
                     "annotation.collided": ts["step.collided"][st].astype(bool),
                     "annotation.phase": ts["step.phase"][st].astype(np.int64),

@@ -18,15 +18,12 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 
 from wavego import paths
 from wavego._atomic import write_text
 from wavego.assembly import ABLATIONS, EVAL_SUITES, MAIN_METHODS, METHODS
+from wavego.eval import figures
 from wavego.eval.metrics import aggregate
 from wavego.eval.stats import bootstrap_ci, holm, mcnemar_exact, pair_rows, paired_bootstrap
 
@@ -406,60 +403,14 @@ def episodes_csv(res: Results) -> str:
 
 
 def _plots(res: Results, t: _Table, out: Path) -> list[str]:
-    made = []
-    fig, ax = plt.subplots(figsize=(5, 4))
-    for (suite, m), a in sorted(t.agg.items()):
-        if suite == "id" and a.get("replans_100m") is not None:
-            ax.scatter(a["replans_100m"], a["sr"], label=m)
-            ax.annotate(m, (a["replans_100m"], a["sr"]), fontsize=7)
-    ax.set_xlabel("replans per 100 m")
-    ax.set_ylabel("SR (%)")
-    ax.set_title("ID: success vs replanning")
-    fig.tight_layout()
-    fig.savefig(out / "success_vs_replans.png", dpi=120)
-    plt.close(fig)
-    made.append("success_vs_replans.png")
-
-    fig, ax = plt.subplots(figsize=(5, 4))
-    for _, m in ABLATIONS:
-        lat = sorted(x for r in res.rows.get(("id", m), []) for x in r["latencies"])
-        if lat:
-            ax.step(lat, np.arange(1, len(lat) + 1) / len(lat), where="post", label=m)
-    ax.set_xlabel("reaction latency (s)")
-    ax.set_ylabel("CDF")
-    ax.set_title("ID: reaction latency")
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "reaction_cdf.png", dpi=120)
-    plt.close(fig)
-    made.append("reaction_cdf.png")
-
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
-    for tr in res.settling:
-        pts = np.asarray(tr["trace"])
-        axes[0].plot(pts[:, 0], pts[:, 1], lw=1, label=f"{tr['commanded']:.2f} m/s")
-    axes[0].set_xlabel("time after zero command (s)")
-    axes[0].set_ylabel("speed (m/s)")
-    axes[0].legend(fontsize=6)
-    axes[1].plot([tr["commanded"] for tr in res.settling],
-                 [np.nan if tr["settling_s"] is None else tr["settling_s"] for tr in res.settling],
-                 "o-")
-    axes[1].set_xlabel("commanded speed (m/s)")
-    axes[1].set_ylabel("settling delay (s)")
-    for intr in (True, False):
-        rows = [r for r in res.cancellation_summary if r["interruption"] == intr]
-        axes[2].plot([r["k"] for r in rows],
-                     [np.nan if r["mean_s"] is None else r["mean_s"] for r in rows], "o-",
-                     label="interruption" if intr else "wait for prefix end")
-    axes[2].set_xlabel("K")
-    axes[2].set_ylabel("mean cancellation delay (s)")
-    axes[2].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "stopping.png", dpi=120)
-    plt.close(fig)
-    made.append("stopping.png")
-    return made
+    points = [(m, float(a["replans_100m"]), float(a["sr"])) for (suite, m), a in
+              sorted(t.agg.items()) if suite == "id" and a.get("replans_100m") is not None]
+    figures.sr_vs_replans(points, out / "success_vs_replans.png")
+    curves = [(m, [x for r in res.rows.get(("id", m), []) for x in r["latencies"]])
+              for _, m in ABLATIONS]
+    figures.reaction_cdf(curves, out / "reaction_cdf.png")
+    figures.stopping(res.settling, res.cancellation_summary, out / "stopping.png")
+    return ["success_vs_replans.png", "reaction_cdf.png", "stopping.png"]
 
 
 def write_report(res: Results, out_dir: str | Path, header: str = "",

@@ -1,8 +1,10 @@
 """Geometric checks: swept-footprint clearance (LiDAR and depth), free ring, emergency stop.
 
-Runs every controller tick, so everything is vectorised numpy over the beams and the
-per-scan work (hit points, their distances) is cached by the scan's stamp and checksum: at
-50 Hz ticks and a 20 Hz LiDAR, most ticks reuse the previous scan's geometry.
+Runs every controller tick: the per-scan work (hit points, their distances) is cached by the
+scan's stamp and checksum (at 50 Hz ticks and a 20 Hz LiDAR, most ticks reuse the previous
+scan's geometry), sweep samples are plain floats, and the samples × points test is
+`wavego.executor._kernels.blocked` (a compiled loop where numba is installed, the numpy
+reference otherwise; the same answers bit for bit).
 """
 
 from __future__ import annotations
@@ -13,12 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wavego.executor._kernels import blocked
 from wavego.executor.config import ClearanceConfig
 from wavego.executor.depth_points import DepthObstacles
 from wavego.robot_spec import RobotSpec
 from wavego.types import F64, Drive, Observation
-
-_DEEPER = 1e-3  # m: growth of a point's penetration that counts as pushing into it
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,13 +72,12 @@ def _compose(poses: list[tuple[float, float, float]], segments: tuple[tuple[Driv
 
 @functools.lru_cache(maxsize=64)
 def _tail_poses(segments: tuple[tuple[Drive, float], ...], dt: float, max_move: float,
-                max_turn: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                max_turn: float) -> tuple[tuple[float, float, float], ...]:
     """Poses along the queued commands and the braking tail, in the frame where the queue
     starts. The same queue is swept on every tick of a command: computed once."""
     poses = [(0.0, 0.0, 0.0)]
     _compose(poses, segments, dt, max_move, max_turn)
-    arr = np.array(poses[1:], dtype=float).reshape(-1, 3)
-    return arr[:, 0], arr[:, 1], arr[:, 2]
+    return tuple(poses[1:])
 
 
 def _sweep_poses(drive: Drive, first: float, queue: tuple[Drive, ...], step_s: float,
@@ -86,19 +86,23 @@ def _sweep_poses(drive: Drive, first: float, queue: tuple[Drive, ...], step_s: f
     """(x, y, θ) samples along: ``drive`` for ``first`` s, each queued drive for ``step_s``,
     then the last drive for ``tail`` s — in the frame of the starting pose, which is sample
     0. Samples are at most ``dt`` s, ``max_move`` m and ``max_turn`` rad apart, so consecutive
-    footprints overlap (the margin covers the gaps) without oversampling slow motion."""
+    footprints overlap (the margin covers the gaps) without oversampling slow motion.
+
+    Plain floats throughout and one array at the end: a sweep has a few dozen samples, where
+    a numpy call costs more than the arithmetic (IEEE doubles either way, same operations in
+    the same order, so the samples are bit for bit those of a vectorised composition)."""
     head = [(0.0, 0.0, 0.0)]
     _compose(head, ((drive, first),), dt, max_move, max_turn)
     rest = (*((d, step_s) for d in queue), (queue[-1] if queue else drive, tail))
-    tx, ty, tth = _tail_poses(rest, dt, max_move, max_turn)
     x0, y0, th0 = head[-1]
     c, s = math.cos(th0), math.sin(th0)
-    hx = np.array([p[0] for p in head])
-    hy = np.array([p[1] for p in head])
-    hth = np.array([p[2] for p in head])
-    return (np.concatenate([hx, x0 + c * tx - s * ty]),
-            np.concatenate([hy, y0 + s * tx + c * ty]),
-            np.concatenate([hth, th0 + tth]))
+    xs, ys, th = [p[0] for p in head], [p[1] for p in head], [p[2] for p in head]
+    for tx, ty, tth in _tail_poses(rest, dt, max_move, max_turn):
+        xs.append(x0 + c * tx - s * ty)
+        ys.append(y0 + s * tx + c * ty)
+        th.append(th0 + tth)
+    arr = np.array((xs, ys, th))  # (3, S)
+    return arr[0], arr[1], arr[2]
 
 
 class ClearanceChecker:
@@ -194,20 +198,7 @@ class ClearanceChecker:
         hl, hw = self._half_l + inflate, self._half_w + inflate
         xs, ys, th = _sweep_poses(drive, first, queue, step_s, tail, cfg.sample_dt,
                                   max(inflate, 0.01))
-        r = math.hypot(hl, hw)
-        box = (px >= xs.min() - r) & (px <= xs.max() + r) & (py >= ys.min() - r) \
-            & (py <= ys.max() + r)
-        if not box.any():
-            return True
-        px, py = px[box], py[box]  # (P',)
-        c, s = np.cos(th)[:, None], np.sin(th)[:, None]  # (S, 1)
-        dx, dy = px[None, :] - xs[:, None], py[None, :] - ys[:, None]  # (S, P')
-        bx, by = c * dx + s * dy, c * dy - s * dx  # each sample's body frame
-        depth = np.minimum(hl - np.abs(bx), hw - np.abs(by))  # (S, P') > 0: inside
-        # a point that enters the inflated footprint blocks; one already inside blocks only
-        # when the motion pushes it deeper (penetration never grows, so backing out of a
-        # corner or sliding off a wall stays possible: no deadlock against a wall)
-        return not bool(((depth[1:] > 0.0) & (depth[1:] > depth[0] + _DEEPER)).any())
+        return not blocked(px, py, xs, ys, np.cos(th), np.sin(th), hl, hw)
 
     def ring_clear(self, obs: Observation, distance: float) -> bool:
         """True when no beam returns within ``distance`` of the footprint edge."""

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from wavego.errors import ConfigError
+from wavego.executor._kernels import depth_points
 from wavego.robot_spec import RobotSpec
 from wavego.types import F64, Observation
 
@@ -81,6 +82,20 @@ class DepthObstacles:
         return self._rays[1], self._rays[2], self._rays[3]
 
     def _compute(self, obs: Observation) -> DepthPoints:
+        cfg, robot = self._cfg, self._robot
+        prop = obs.proprio
+        ox, oy, oz = robot.camera.offset
+        low = max(cfg.min_height, robot.limits[obs.mode].max_step)
+        high = prop.body_height + robot.body_top + cfg.head_margin
+        rays = self._pixel_rays(obs.depth.shape)
+        fast = depth_points(obs.depth, cfg.stride, rays, oz + prop.body_height,
+                            (prop.pitch, prop.roll), (low, high), cfg.max_range, (ox, oy))
+        if fast is not None:
+            return DepthPoints(obs.rgbd_stamp, fast[0], fast[1])
+        return self._compute_numpy(obs)
+
+    def _compute_numpy(self, obs: Observation) -> DepthPoints:
+        """The reference: what the compiled loop returns, bit for bit."""
         cfg, robot = self._cfg, self._robot
         z = obs.depth[:: cfg.stride, :: cfg.stride].ravel()  # z-depth, metres
         ax, ay, az = self._pixel_rays(obs.depth.shape)

@@ -93,6 +93,53 @@ def _sigmoid(x: np.ndarray) -> np.ndarray:
     return out
 
 
+_TABLES: dict[int, tuple[RobotSpec, tuple[np.ndarray, ...]]] = {}  # id(robot) -> its table
+
+
+def _mode_table(robot: RobotSpec) -> tuple[np.ndarray, ...]:
+    """Per mode (rows in `MODES` order): drive lower and upper bounds (M, 3), validity mask
+    (M, 3), nominal, lowest and highest body height (M,); built once per robot (the entry
+    holds the robot, so its id stays its own)."""
+    hit = _TABLES.get(id(robot))
+    if hit is not None and hit[0] is robot:
+        return hit[1]
+    table = _build_mode_table(robot)
+    _TABLES[id(robot)] = (robot, table)
+    return table
+
+
+def _build_mode_table(robot: RobotSpec) -> tuple[np.ndarray, ...]:
+    lims = [robot.limits[m] for m in MODES]
+    return (np.array([[b[0] for b in lim.bounds()] for lim in lims]),
+            np.array([[b[1] for b in lim.bounds()] for lim in lims]),
+            np.array([lim.mask for lim in lims], bool),
+            np.array([lim.nominal_height for lim in lims]),
+            np.array([lim.height[0] for lim in lims]), np.array([lim.height[1] for lim in lims]))
+
+
+def _clip(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``min(max(x, lo), hi)`` elementwise with Python's semantics (NaN and signed zeros
+    included): what `ModeLimits.clip` does one float at a time."""
+    low: np.ndarray = np.where(lo > x, lo, x)
+    out: np.ndarray = np.where(hi < low, hi, low)
+    return out
+
+
+def _limited(act: np.ndarray, mode_ids: np.ndarray, now: int, height: float,
+             robot: RobotSpec, snap: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per step (float64 ``act`` (H, 4) in physical units, its mode ids): the drive projected
+    into the step's mode limits and mask (`ModeLimits.clip`), and the posture target — after
+    a proposed mode change that mode's nominal height, within ``snap`` of the measured
+    ``height`` the measured height, else clipped to the mode's heights. Vectorised over the
+    horizon with the per-float semantics of the loop it replaced (bit for bit)."""
+    lo, hi, mask, nominal, h_lo, h_hi = (a[mode_ids] for a in _mode_table(robot))
+    drive = np.where(mask, _clip(act[:, :3], lo, hi), 0.0)  # (H, 3)
+    p = act[:, 3]  # (H,)
+    posture = np.where(mode_ids != now, nominal,
+                       np.where(np.abs(p - height) <= snap, height, _clip(p, h_lo, h_hi)))
+    return drive, posture
+
+
 def to_prediction(raw: Mapping[str, np.ndarray], ctx: PredictionContext, cfg: ModelConfig,
                   robot: RobotSpec = DEFAULT_ROBOT, post: PostConfig = PostConfig()
                   ) -> Prediction:
@@ -104,20 +151,8 @@ def to_prediction(raw: Mapping[str, np.ndarray], ctx: PredictionContext, cfg: Mo
     prob = _softmax(logits)
     mode_ids = prob.argmax(axis=-1)
     modes = tuple(MODES[int(i)] for i in mode_ids)
-    now = ctx.observation.mode
-    height = ctx.observation.proprio.body_height
-    drive = np.zeros((len(modes), 3))
-    posture = np.zeros(len(modes))
-    for j, m in enumerate(modes):
-        lim = robot.limits[m]
-        drive[j] = lim.clip((float(act[j, 0]), float(act[j, 1]), float(act[j, 2])))
-        p = float(act[j, 3])
-        if m != now:
-            posture[j] = lim.nominal_height
-        elif abs(p - height) <= post.posture_snap:
-            posture[j] = height
-        else:
-            posture[j] = min(max(p, lim.height[0]), lim.height[1])
+    drive, posture = _limited(act.astype(np.float64), mode_ids, ctx.observation.mode.index,
+                              ctx.observation.proprio.body_height, robot, post.posture_snap)
     ent_act = (log_std.astype(np.float64) - np.log(cfg.action_std_min)).clip(min=0).sum(-1)
     ent_mode = -(prob * np.log(np.clip(prob, 1e-12, None))).sum(-1)
     # the chunk-level mixture's choice is uncertain too: the entropy of its weights (0 for
@@ -140,7 +175,7 @@ def to_prediction(raw: Mapping[str, np.ndarray], ctx: PredictionContext, cfg: Mo
     )
 
 
-@torch.no_grad()
+@torch.inference_mode()  # no autograd bookkeeping at all (no_grad still tracks versions)
 def run_torch(model: WorldActionModel, arrays: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     x = ModelInputs(**{k: torch.from_numpy(np.ascontiguousarray(arrays[k]))
                        for k in ModelInputs._fields})

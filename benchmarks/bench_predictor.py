@@ -4,8 +4,10 @@
     python benchmarks/bench_predictor.py --ckpt checkpoints/predictor --threads 1
 
 Times the raw graph (model forward / session.run on prepared arrays) and the full
-`LearnedPredictor.predict` (context -> validated `Prediction`). Prints median and p90 in ms.
-Goal on the dev machine: <= 2 ms eager, <= 0.5 ms onnxruntime (graph only).
+`LearnedPredictor.predict` (context -> validated `Prediction`), interleaved call by call so
+that each sees the same load. Prints median and p90 in ms and, next to each figure, its goal
+and met / not met: <= 2 ms eager and <= 0.5 ms onnxruntime (graph only, median), predict()
+within 1.2x of its graph (median ratio). Asserts nothing.
 """
 
 from __future__ import annotations
@@ -26,16 +28,26 @@ from wavego.predictor.model import build_model, n_params
 from wavego.predictor.onnx_export import OnnxSession, max_abs_diff
 from wavego.predictor.synthetic import synthetic_context
 
+GRAPH_GOAL_MS = {"torch eager": 2.0, "onnxruntime": 0.5}
+WRAPPER_GOAL = 1.2  # predict() / graph
 
-def _time(fn: Callable[[], object], n: int) -> tuple[float, float]:
-    for _ in range(max(10, n // 10)):
-        fn()
-    ts = []
+
+def _time(fns: dict[str, Callable[[], object]], n: int) -> dict[str, list[float]]:
+    """Seconds per call of each function, the functions taking turns call by call."""
+    for fn in fns.values():
+        for _ in range(max(10, n // 10)):
+            fn()
+    ts: dict[str, list[float]] = {name: [] for name in fns}
     for _ in range(n):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts) * 1e3), float(np.percentile(ts, 90) * 1e3)
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            ts[name].append(time.perf_counter() - t0)
+    return ts
+
+
+def _verdict(ok: bool) -> str:
+    return "met" if ok else "not met"
 
 
 def main() -> None:
@@ -63,15 +75,25 @@ def main() -> None:
                            onnx_path=tmp / "model2.onnx")
     print(f"predictor: {n_params(model)} parameters, threads={args.threads}, "
           f"torch {torch.__version__}, max |ort - torch| = {diff:.2e}")
-    rows = [
-        ("torch eager, graph", lambda: run_torch(model, arrays)),
-        ("onnxruntime, graph", lambda: sess.run(arrays)),
-        ("torch eager, predict()", lambda: eager.predict(ctx)),
-        ("onnxruntime, predict()", lambda: ort.predict(ctx)),
-    ]
-    for name, fn in rows:
-        med, p90 = _time(fn, args.n)
-        print(f"{name:<24} median {med:6.3f} ms   p90 {p90:6.3f} ms")
+    rows: dict[str, Callable[[], object]] = {
+        "torch eager, graph": lambda: run_torch(model, arrays),
+        "onnxruntime, graph": lambda: sess.run(arrays),
+        "torch eager, predict()": lambda: eager.predict(ctx),
+        "onnxruntime, predict()": lambda: ort.predict(ctx),
+    }
+    ts = _time(rows, args.n)
+    med = {name: float(np.median(t)) * 1e3 for name, t in ts.items()}
+    for name, t in ts.items():
+        backend, what = name.split(", ")
+        if what == "graph":
+            goal = GRAPH_GOAL_MS[backend]
+            note = f"goal <= {goal} ms: {_verdict(med[name] <= goal)}"
+        else:
+            ratio = med[name] / med[f"{backend}, graph"]
+            note = (f"{ratio:.2f}x the graph, goal <= {WRAPPER_GOAL}x: "
+                    f"{_verdict(ratio <= WRAPPER_GOAL)}")
+        print(f"{name:<24} median {med[name]:6.3f} ms   p90 "
+              f"{float(np.percentile(t, 90)) * 1e3:6.3f} ms   ({note})")
 
 
 if __name__ == "__main__":

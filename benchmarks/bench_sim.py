@@ -5,8 +5,9 @@ loop of the same physics and ray casts, measured in the same run.
 
 One env step is one 0.1 s command step: 20 physics steps, one camera frame (10 Hz) and two
 LiDAR scans (20 Hz). The bare loop does exactly that work with no controller, sensor queues,
-noise, contact bookkeeping or observation assembly. Goal (issue 2): ≥ 800 steps/s on one core,
-env at most 1.5× the bare loop. Prints; asserts nothing.
+noise, contact bookkeeping or observation assembly. Goals (issue 20): ≥ 800 env steps/s on
+one core, env at most 1.3× the bare loop's time; each printed with met / not met. Prints;
+asserts nothing.
 """
 
 from __future__ import annotations
@@ -20,6 +21,13 @@ import numpy as np
 
 from wavego.sim.env import ImageNavEnv
 from wavego.sim.episodes import make_suite
+
+GOAL_RATE = 800.0  # env steps/s on one core
+GOAL_RATIO = 1.3  # env time / bare-loop time
+
+
+def _verdict(ok: bool) -> str:
+    return "met" if ok else "not met"
 
 
 def _env_rate(env: ImageNavEnv, steps: int, seed: int) -> float:
@@ -72,8 +80,11 @@ def main() -> None:
         print(f"{ep.id}: geoms={ngeom} env={env_rates[-1]:.0f} steps/s "
               f"bare={bare_rates[-1]:.0f} steps/s ratio={bare_rates[-1] / env_rates[-1]:.2f}x")
     env_med, bare_med = statistics.median(env_rates), statistics.median(bare_rates)
-    print(f"median: env {env_med:.0f} steps/s, bare loop {bare_med:.0f} steps/s, "
-          f"env/bare time ratio {bare_med / env_med:.2f}x (goal: >= 800 steps/s, <= 1.5x)")
+    ratio = bare_med / env_med
+    print(f"median: env {env_med:.0f} steps/s (goal >= {GOAL_RATE:.0f}: "
+          f"{_verdict(env_med >= GOAL_RATE)}), bare loop {bare_med:.0f} steps/s, "
+          f"env/bare time ratio {ratio:.2f}x (goal <= {GOAL_RATIO}x: "
+          f"{_verdict(ratio <= GOAL_RATIO)})")
 
 
 if __name__ == "__main__":

@@ -1,18 +1,21 @@
-"""The inner test of the swept-footprint check: does any sample push into any point?
+"""The per-tick clearance kernels: the swept-footprint test and the depth image's points.
 
-Two implementations of one function, `blocked`, that return the same answer bit for bit:
+Each has a numpy reference and a numba-compiled loop that returns the same answer bit for
+bit (same operations in the same order, no fastmath: no reassociation, no fused
+multiply-adds):
 
-* `blocked_numpy`, the reference: a bounding-box cut, then the (samples × points) depth
-  matrix of the survivors;
-* a numba-compiled loop over the same arithmetic (same operations in the same order, no
-  fastmath, so no reassociation and no fused multiply-adds), which stops at the first
-  blocking pair and allocates nothing. It is used when numba is installed (the ``fast``
-  extra); the executor itself needs numpy alone (a robot computer without numba runs the
-  reference). The first call compiles it (about a second, cached on disk next to this file
-  where that is writable).
+* `blocked` — does any sample push into any point? The reference `blocked_numpy` cuts the
+  points to the sweep's bounding box, then builds the (samples × points) depth matrix; the
+  loop stops at the first blocking pair and allocates nothing. The cosines and sines of the
+  sample headings come in from numpy on both paths, so the two never depend on two
+  trigonometric libraries agreeing.
+* `depth_points` — the obstacle points of a depth frame in one pass (the reference is
+  `DepthObstacles._compute_numpy`), its range test in the image's float32 as numpy does it.
 
-The cosines and sines of the sample headings come in from numpy (``np.cos``/``np.sin``) on
-both paths, so the two never depend on two trigonometric libraries agreeing.
+The loops run where numba is installed (the ``fast`` extra); the executor itself needs numpy
+alone (a robot computer without numba runs the references). Numba is neither imported nor
+run at import time: the first call compiles (seconds) or loads the on-disk cache next to
+this file where that is writable.
 """
 
 from __future__ import annotations
@@ -27,7 +30,6 @@ import numpy as np
 from wavego.types import F64
 
 DEEPER = 1e-3  # m: growth of a point's penetration that counts as pushing into it
-
 
 
 def blocked_numpy(px: F64, py: F64, xs: F64, ys: F64, c: F64, s: F64, hl: float,

@@ -53,6 +53,16 @@ def test_a_point_at_the_footprint_edge_is_judged_alike() -> None:
     assert kernels.blocked(px, py, xs, ys, c, s, math.nextafter(0.4, 1.0) + 1e-3, 0.2)
 
 
+@pytest.mark.parametrize("fn", [kernels.blocked, kernels.blocked_numpy])
+def test_a_point_already_inside_blocks_only_when_pushed_a_millimetre_deeper(fn: object) -> None:
+    # the point sits 2 cm inside the front edge at sample 0; sample 1 moves towards it
+    px, py, c, s = np.array([0.38]), np.array([0.0]), np.ones(2), np.zeros(2)
+    ys = np.zeros(2)
+    for push, want in ((0.0005, False), (0.002, True), (-0.01, False)):
+        xs = np.array([0.0, push])
+        assert fn(px, py, xs, ys, c, s, 0.4, 0.2) is want  # type: ignore[operator]
+
+
 def _depth_obs(depth: np.ndarray, mode: Mode, pitch: float, roll: float) -> Observation:
     prop = Proprio(vx=0.0, vy=0.0, wz=0.0, body_height=0.3, roll=roll, pitch=pitch,
                    mode=mode, stamp=1.0)

@@ -42,3 +42,21 @@ def test_a_run_of_another_configuration_is_moved_aside_not_resumed(tmp_path: Pat
     aside = tmp_path / "runs" / "id" / "oracle.stale-000000000000"
     assert (aside / "episodes.jsonl").is_file()  # nothing deleted
     assert json.loads((folder / "run.json").read_text())["key"] != body["key"]
+
+
+def test_one_pool_refuses_two_runs_its_rows_could_not_tell_apart(tmp_path: Path) -> None:
+    """A row finds its run folder by (method, suite): the route and the image-goal run of
+    one method on one suite must go through separate calls (it once sent one setting's rows
+    into the other's ledger)."""
+    import pytest
+
+    from wavego.errors import ConfigError
+    from wavego.eval.harness import PreparedRun, run_prepared
+    from wavego.eval.runs import RunFolder
+
+    runs = [PreparedRun("wavego", "id", RunFolder(tmp_path / name, {}), ["id-0000"], [], 0)
+            for name in ("route", "image")]
+    with pytest.raises(ConfigError) as info:
+        run_prepared(runs)
+    assert info.value.field == "runs" and info.value.value == ("wavego", "id")
+    run_prepared(runs[:1])  # one of them alone is fine (nothing to run)

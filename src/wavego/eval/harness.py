@@ -76,8 +76,15 @@ def finish(run: PreparedRun, n_boot: int = 1000) -> list[dict[str, Any]]:
 def run_prepared(runs: Sequence[PreparedRun], *, workers: int | None = None,
                  backend: str = "process", address: str | None = None,
                  bar: Any = None) -> None:
-    """All tasks of ``runs`` through one pool; each row goes to its own run folder."""
+    """All tasks of ``runs`` through one pool; each row goes to its own run folder, found
+    by its (method, suite): two runs with the same pair (e.g. one method on one suite in
+    two settings) need two calls, and sharing one is refused before anything runs."""
     by_key = {(r.method, r.suite): r for r in runs}
+    if len(by_key) != len(runs):
+        pairs = [(r.method, r.suite) for r in runs]
+        dup = next(k for k in pairs if pairs.count(k) > 1)
+        raise ConfigError("runs", dup, "two runs of one method on one suite in one call: "
+                          "their rows could not be told apart")
 
     def on_row(row: dict[str, Any]) -> None:
         by_key[(str(row["method"]), str(row["suite"]))].folder.append(row)

@@ -129,18 +129,19 @@ def reproduce(out: str | Path, *, quick: bool = False, sizes: Sizes | None = Non
                                   out_p / "runs-image" / suite / method, root, sha, "image"))
         except ConfigError as err:
             not_run[method] = str(err)
-    prepared += image
-    total = sum(len(r.ids) for r in prepared)
-    todo = sum(len(r.tasks) for r in prepared)
+    every = prepared + image
+    total = sum(len(r.ids) for r in every)
+    todo = sum(len(r.tasks) for r in every)
     with tqdm(total=total, initial=total - todo, desc="episodes", unit="ep",
               disable=not progress, dynamic_ncols=True) as bar:
         t0 = time.perf_counter()
-        run_prepared(prepared, workers=workers, backend=backend, address=address, bar=bar)
+        # one call per setting: a row finds its run folder by (method, suite)
+        for runs in (prepared, image):
+            run_prepared(runs, workers=workers, backend=backend, address=address, bar=bar)
         timing["episodes_s"] = time.perf_counter() - t0
     timing["episodes_run"] = float(todo)
     timing["episodes_resumed"] = float(total - todo)
-    route_runs = prepared[: len(prepared) - len(image)]
-    rows = {(r.suite, r.method): finish(r, sz.n_boot) for r in route_runs}
+    rows = {(r.suite, r.method): finish(r, sz.n_boot) for r in prepared}
     image_rows = {(r.suite, r.method): finish(r, sz.n_boot) for r in image}
 
     t0 = time.perf_counter()

@@ -448,7 +448,8 @@ def write_report(res: Results, out_dir: str | Path, header: str = "",
         n_img = max(len(r) for r in res.image_rows.values())
         md += ["## Table main-results, image-goal setting (no route memory)", "",
                f"The same methods and checkpoints given the goal image alone (no prior "
-               f"traversal, no next node): the first {n_img} episodes of each suite, paired "
+               f"traversal, no next node): the first {n_img} episode"
+               f"{'s' if n_img != 1 else ''} of each suite, paired "
                "with the route-memory runs above. Reported as it is; no claim is judged on "
                "it.", "", markdown(ih, ib), ""]
     md += ["## The claims of BENCHMARK.md", ""]

@@ -296,7 +296,8 @@ def _header(res: Results, quick: bool, workers: int | None, backend: str, argv: 
         "prior traversal of each scene gives the next subgoal, localised on from drifting "
         "odometry: docs/route.md and docs/evaluation.md, \"Settings\")"
         + (f" — except the section \"Table main-results, image-goal setting\" (the goal "
-           f"image alone), {res.sizes['image_episodes']} episodes per suite and method"
+           f"image alone), {res.sizes['image_episodes']} episode"
+           f"{'s' if res.sizes['image_episodes'] != 1 else ''} per suite and method"
            if res.image_rows else "") + ".", ""]
     return "\n".join(lines)
 

@@ -9,7 +9,8 @@
 set -euo pipefail
 export OMP_NUM_THREADS=1
 # DATA: one or more collection folders (space-separated), the main predictor's data
-read -r -a DATA <<< "${DATA:-data/train data/dagger1}"
+# (scripts/train_predictor.sh's route-setting folders)
+read -r -a DATA <<< "${DATA:-data/route_train data/route_dagger1}"
 JOBS="${JOBS:-1}"
 extra=()
 if [[ -n "${STEPS:-}" ]]; then extra=(--steps "$STEPS"); fi

@@ -3,6 +3,7 @@ budget (every stage of scripts/train_predictor.sh); bad fields are refused."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 
@@ -17,7 +18,7 @@ from wavego.predictor.config import TrainConfig
 @pytest.mark.parametrize("method", baseline_names())
 def test_shipped_config_has_the_main_models_data_split_and_budget(method: str) -> None:
     cfg = BaselineConfig.load(ROOT / "configs" / f"{method}.json")
-    main = TrainConfig.load(ROOT / "configs" / "predictor_default.json")
+    main = TrainConfig.load(ROOT / "configs" / "predictor_route.json")  # the shipped chain's
     assert cfg.method == method
     t = cfg.train
     # the budget is the whole chain that builds the shipped predictor, stage by stage
@@ -30,7 +31,12 @@ def test_shipped_config_has_the_main_models_data_split_and_budget(method: str) -
     assert (t.batch_size, t.seed) == (main.batch_size, main.seed)
     assert (t.val_fraction, t.lr, t.warmup_steps) == (main.val_fraction, main.lr,
                                                        main.warmup_steps)
-    assert t.model == main.model  # the same encoders' shape
+    # the same encoders' shape and inputs (the route's next node included), but not the main
+    # model's own auxiliary head (target displacement: a part of eq:loss the baselines lack);
+    # NWM + CEM's world model reads no node (its CEM cost is toward the goal image's latent)
+    same = dataclasses.replace(main.model, displacement_head=False,
+                               node_input=method != "nwm_cem")
+    assert t.model == same
 
 
 def test_round_trip_and_step_override() -> None:

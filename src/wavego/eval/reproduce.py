@@ -127,8 +127,8 @@ def reproduce(out: str | Path, *, quick: bool = False, sizes: Sizes | None = Non
         try:
             image.append(_prepare(method, episodes[: sz.image_episodes],
                                   out_p / "runs-image" / suite / method, root, sha, "image"))
-        except ConfigError as err:
-            not_run[method] = str(err)
+        except ConfigError as err:  # named apart: the method's route rows stand
+            not_run[f"{method} (image-goal setting)"] = str(err)
     every = prepared + image
     total = sum(len(r.ids) for r in every)
     todo = sum(len(r.tasks) for r in every)

@@ -15,7 +15,6 @@ own TTL watchdog stops it when the stream ends.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import threading
 import time
@@ -25,11 +24,12 @@ from typing import Any
 import numpy as np
 
 from wavego.deploy import ros2_wire as wire
+from wavego.deploy._observe import Body, LastGood, assemble, wait_ready
 from wavego.deploy.ros2_node import Ros2Node, Ros2Topics
 from wavego.deploy.zenoh_link import PlantUnavailable, ZenohLink
 from wavego.errors import InvalidValue
 from wavego.robot_spec import Mode
-from wavego.types import Command, CommandKind, Observation, Proprio
+from wavego.types import Command, CommandKind, Observation
 
 
 @dataclass(frozen=True)
@@ -80,7 +80,7 @@ class Ros2Plant:
         self._mode: _ModeState | None = None
         self.ground_truth: dict[str, Any] | None = None  # latest privileged truth (JSON)
         self._sent_event = -1
-        self._good: Observation | None = None
+        self._last = LastGood(self._on_bad)
         self.node = Ros2Node("wavego_deploy", link, listen=False)
         t = self.topics
         n = self.node
@@ -181,13 +181,8 @@ class Ros2Plant:
 
     def wait_ready(self, timeout: float) -> None:
         """Block until every sensor topic has delivered, or raise `PlantUnavailable`."""
-        end = time.monotonic() + timeout
-        while (missing := self.missing()) and time.monotonic() < end:
-            time.sleep(0.02)
-        if missing:
-            raise PlantUnavailable(
-                f"no robot answered on {self.link.endpoint} (ROS domain {self.link.domain}) "
-                f"within {timeout:.1f} s: nothing arrived on {', '.join(missing)}")
+        wait_ready(self.missing, timeout,
+                   f"{self.link.endpoint} (ROS domain {self.link.domain})")
 
     @property
     def odometry(self) -> tuple[float, float, float]:
@@ -206,25 +201,10 @@ class Ros2Plant:
         if rgb is None or depth is None or scan is None or odom is None or mode is None:
             raise PlantUnavailable(f"sensor topics silent since start: {self.missing()}")
         t = self.now()
-        d, d_stamp = depth[1], depth[0]
-        if d.shape != rgb[1].shape[:2]:  # frames that do not pair: fail closed as stale
-            d, d_stamp = np.zeros(rgb[1].shape[:2], np.float32), -np.inf
-        rgbd_stamp = max(min(rgb[0], d_stamp, t), t - 1e6)
-        try:
-            prop = Proprio(vx=odom.twist[0], vy=odom.twist[1], wz=odom.twist[2],
-                           body_height=odom.height, roll=odom.roll, pitch=odom.pitch,
-                           mode=mode.mode, transition_active=mode.target is not None,
-                           transition_target=mode.target, stamp=min(odom.stamp, t))
-            obs = Observation(t=t, rgb=rgb[1], depth=d, rgbd_stamp=rgbd_stamp,
-                              lidar=scan.ranges, lidar_stamp=min(scan.stamp, t),
-                              lidar_max_range=scan.max_range, proprio=prop)
-        except InvalidValue as err:  # bad data fails closed: the last good one, aging
-            self._on_bad(f"observation: {err}"[:200])
-            if self._good is None:
-                raise PlantUnavailable(f"no valid observation yet: {err}") from err
-            return dataclasses.replace(self._good, t=t)
-        self._good = obs
-        return obs
+        body = Body(odom.stamp, odom.twist, odom.height, odom.roll, odom.pitch, mode.mode,
+                    mode.target)
+        return self._last.observe(t, lambda: assemble(
+            t, rgb, depth, (scan.stamp, scan.ranges), scan.max_range, body))
 
     def send(self, command: Command) -> None:
         """Publish ``command`` (every tick: the robot's watchdog needs the stream)."""

@@ -17,7 +17,6 @@ in ``last_rejected``). The robot's own watchdog stops it when the stream of Move
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import json
 import math
@@ -29,12 +28,12 @@ from typing import Any
 import numpy as np
 
 from wavego.deploy import unitree_wire as uw
+from wavego.deploy._observe import Body, LastGood, assemble, wait_ready
 from wavego.deploy.dds_link import DdsLink, DdsNode
 from wavego.deploy.unitree_serve import UnitreeTopics
 from wavego.deploy.zenoh_link import PlantUnavailable
-from wavego.errors import InvalidValue
 from wavego.robot_spec import Mode
-from wavego.types import Command, CommandKind, Observation, Proprio
+from wavego.types import Command, CommandKind, Observation
 
 
 @dataclass(frozen=True)
@@ -71,7 +70,7 @@ class UnitreePlant:
         self._sent_event = -1
         self._moving = False
         self._ids = itertools.count(int(time.monotonic_ns()))
-        self._good: Observation | None = None
+        self._last = LastGood(self._on_bad)
         self.node = DdsNode(link)
         t, n = self.topics, self.node
         n.reader(t.rgb, uw.Image_, self._on_rgb, self._on_bad)
@@ -157,12 +156,7 @@ class UnitreePlant:
 
     def wait_ready(self, timeout: float) -> None:
         """Block until every topic has delivered, or raise `PlantUnavailable`."""
-        end = time.monotonic() + timeout
-        while (missing := self.missing()) and time.monotonic() < end:
-            time.sleep(0.02)
-        if missing:
-            raise PlantUnavailable(f"no robot answered on {self.describe()} within "
-                                   f"{timeout:.1f} s: nothing arrived on {', '.join(missing)}")
+        wait_ready(self.missing, timeout, self.describe())
 
     @property
     def odometry(self) -> tuple[float, float, float]:
@@ -180,25 +174,9 @@ class UnitreePlant:
         if rgb is None or depth is None or scan is None or st is None:
             raise PlantUnavailable(f"topics silent since start: {self.missing()}")
         t = self.now()
-        d, d_stamp = depth[1], depth[0]
-        if d.shape != rgb[1].shape[:2]:  # frames that do not pair: fail closed as stale
-            d, d_stamp = np.zeros(rgb[1].shape[:2], np.float32), -np.inf
-        try:
-            prop = Proprio(vx=st.twist[0], vy=st.twist[1], wz=st.twist[2],
-                           body_height=st.height, roll=st.roll, pitch=st.pitch, mode=st.mode,
-                           transition_active=st.target is not None,
-                           transition_target=st.target, stamp=min(st.stamp, t))
-            obs = Observation(t=t, rgb=rgb[1], depth=d,
-                              rgbd_stamp=max(min(rgb[0], d_stamp, t), t - 1e6),
-                              lidar=scan[1], lidar_stamp=min(scan[0], t),
-                              lidar_max_range=scan[2], proprio=prop)
-        except InvalidValue as err:  # bad data fails closed: the last good one, aging
-            self._on_bad(f"observation: {err}"[:200])
-            if self._good is None:
-                raise PlantUnavailable(f"no valid observation yet: {err}") from err
-            return dataclasses.replace(self._good, t=t)
-        self._good = obs
-        return obs
+        body = Body(st.stamp, st.twist, st.height, st.roll, st.pitch, st.mode, st.target)
+        return self._last.observe(t, lambda: assemble(
+            t, rgb, depth, (scan[0], scan[1]), scan[2], body))
 
     def send(self, command: Command) -> None:
         """Write ``command`` (every tick: the robot's watchdog needs the stream of Moves)."""

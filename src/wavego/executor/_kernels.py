@@ -146,3 +146,15 @@ def depth_points(z: np.ndarray, stride: int, rays: tuple[F64, F64, F64], lift: f
     n = int(_compiled(_depth_loops)(z, stride, ax, ay, az, lift, tilt[0], tilt[1], band[0],
                                     band[1], limit, offset[0], offset[1], out_x, out_y))
     return out_x[:n], out_y[:n]
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) both kernels now, on inputs of the types the checks
+    pass (float64 geometry, a float32 depth image), so that the first controller tick of a
+    wall-clock run does not wait the 0.5-5 s of it. Nothing happens without numba."""
+    if KERNEL == "numpy":
+        return
+    pts = np.zeros(1)
+    blocked(pts, pts, pts, pts, np.ones(1), pts, 0.1, 0.1)
+    depth_points(np.ones((2, 2), np.float32), 1, (np.ones(4), np.zeros(4), np.zeros(4)), 0.3,
+                 (0.0, 0.0), (0.0, 1.0), 5.0, (0.0, 0.0))

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from wavego.errors import ConfigError, MalformedTaskState
+from wavego.executor._kernels import warm_up
 from wavego.executor.audit import AuditSink
 from wavego.executor.config import RuntimeConfig
 from wavego.executor.counters import Counters
@@ -93,6 +94,22 @@ def _predict(predictor: Predictor) -> Callable[[PredictionContext], object]:
     return call
 
 
+_LATE = object()  # a worker's call past its deadline (cancelled)
+
+
+def _answer(fut: object, now: float, deadline: float) -> object:
+    """A worker call's answer if it is in; `_LATE` (cancelled) once ``now`` reaches
+    ``deadline`` without one; `NOT_DUE` before that."""
+    if not isinstance(fut, Future):  # pragma: no cover - only futures are stored here
+        return fut
+    if fut.done():
+        return fut.result()
+    if now >= deadline:
+        fut.cancel()
+        return _LATE
+    return NOT_DUE
+
+
 class _AsyncTasks(TaskTracker):
     """`TaskTracker` whose reasoner runs on a worker; a late answer is a refused update."""
 
@@ -109,17 +126,12 @@ class _AsyncTasks(TaskTracker):
         return _TaskPending(fut, obs.t + self._deadline)
 
     def _take(self, pend: _TaskPending, obs: Observation) -> object:
-        fut = pend.raw
-        if not isinstance(fut, Future):  # pragma: no cover - only futures are stored here
-            return fut
-        if fut.done():
-            return fut.result()
-        if obs.t >= pend.ready_at:
-            fut.cancel()
+        raw = _answer(pend.raw, obs.t, pend.ready_at)
+        if raw is _LATE:
             self.late += 1
             return MalformedTaskState("reasoner", f"{self._deadline} s",
                                       "late: no answer within the deadline")
-        return NOT_DUE
+        return raw
 
 
 class WallClockRuntime(Runtime):
@@ -137,6 +149,7 @@ class WallClockRuntime(Runtime):
                          goal_image=goal_image, task_state=task_state, reasoner=reasoner,
                          language=language, robot=robot, config=config, audit=audit)
         self.wall = wall or WallClockConfig()
+        warm_up()  # the clearance kernels compile here, not inside the first tick
         self.predictor_worker = Worker("wavego-predictor")
         self.reasoner_worker = Worker("wavego-reasoner")
         self._call = _predict(predictor)
@@ -155,16 +168,11 @@ class WallClockRuntime(Runtime):
         return _Pending(ctx, pid, fut, obs.t + self.wall.predictor_deadline)
 
     def _take_prediction(self, pend: _Pending, obs: Observation) -> object:
-        fut = pend.raw
-        if not isinstance(fut, Future):  # pragma: no cover - only futures are stored here
-            return fut
-        if fut.done():
-            return fut.result()
-        if obs.t >= pend.ready_at:
-            fut.cancel()
+        raw = _answer(pend.raw, obs.t, pend.ready_at)
+        if raw is _LATE:
             self.late_predictions += 1
             return _Raised(f"late: no rollout within {self.wall.predictor_deadline} s")
-        return NOT_DUE
+        return raw
 
     def close(self) -> None:
         self.predictor_worker.close()

@@ -120,14 +120,15 @@ def make_predictor(config: RunConfig, world: World, episode: EpisodeSpec) -> Pre
         head = cached(("goal", goal_path), lambda: GoalRecognizer(goal_path))
         return GoalCuedPredictor(learned, head)
     if config.predictor in baseline_names():  # docs/baselines.md
-        return _baseline_predictor(config)
+        return _baseline_predictor(config, episode)
     raise ConfigError("predictor", config.predictor, f"must be one of {PREDICTORS}")
 
 
-def _baseline_predictor(config: RunConfig) -> Predictor:
+def _baseline_predictor(config: RunConfig, episode: EpisodeSpec) -> Predictor:
     """A baseline's predictor from its checkpoint folder (``checkpoints/<name>`` unless the
-    config names another than the learned predictor's default), with the same learned goal
-    cue as "learned" gets, and its measured compute as latency where its spec says so."""
+    config names another than the learned predictor's default), planning toward the next
+    route node's image in the route setting where its spec says so, with the same learned
+    goal cue as "learned" gets, and its measured compute as latency where its spec says so."""
     from wavego.baselines.checkpoint import load_baseline
     from wavego.baselines.factory import baseline_predictor
     from wavego.baselines.latency import (
@@ -143,6 +144,10 @@ def _baseline_predictor(config: RunConfig) -> Predictor:
     # the loaded model is shared; the predictor is fresh (the CEM planner's rng restarts)
     base: Predictor = baseline_predictor(cached((name, path),
                                                 lambda: load_baseline(path, name)))
+    if get_baseline(name).route_subgoal and config.setting is Setting.ROUTE:
+        from wavego.baselines.subgoal import RouteSubgoalPredictor
+
+        base = RouteSubgoalPredictor(base, RouteCache(config.route_cache).get(episode).rgb)
     if config.goal_head is not None:
         from wavego.predictor.cued import GoalCuedPredictor
         from wavego.predictor.goal_head import GoalRecognizer

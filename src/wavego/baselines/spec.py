@@ -42,6 +42,9 @@ class BaselineSpec:
     order: int  # the row's place in Table main-results (the paper's order)
     terms: frozenset[str]  # the `LossWeights` terms it trains; every other weight must be 0
     measured_latency: bool = False  # its measured compute per call is its simulated latency
+    # in the route setting its goal image is the next route node's image (`baselines.subgoal`):
+    # a planner toward a goal latent cannot read c_t's node vector
+    route_subgoal: bool = False
 
     def __post_init__(self) -> None:
         if not self.name.isidentifier():

@@ -56,6 +56,24 @@ def test_round_trip_and_the_estimator_output_is_valid(tmp_path: Path) -> None:
     assert not isinstance(r, Exception) and r.shape == (HORIZON,)
 
 
+def test_the_banded_shifts_round_trip_and_change_the_hazard(tmp_path: Path) -> None:
+    art = _artifact()
+    d = np.r_[np.zeros(4), np.full(4, 0.7), np.full(HORIZON - 8, -0.3)]
+    banded = RiskArtifact(art.model.with_calibration(1.1, -0.2, d), art.cues, art.failure,
+                          art.predictor_id, art.thresholds, art.info)
+    save_risk_artifact(tmp_path / "b", banded)
+    back = load_risk_artifact(tmp_path / "b")
+    assert back.model.calib_offsets is not None
+    np.testing.assert_array_equal(back.model.calib_offsets, d)
+    x = np.random.default_rng(1).normal(size=(HORIZON, len(FEATURES)))
+    np.testing.assert_array_equal(back.model.hazard(x), banded.model.hazard(x))
+    assert not np.allclose(back.model.hazard(x)[4:], art.model.hazard(x)[4:])
+    save_risk_artifact(tmp_path / "plain", art)  # the plain calibration: no shifts written
+    assert "calib_offsets" not in json.loads((tmp_path / "plain" / "risk.json").read_text())[
+        "model"]
+    assert load_risk_artifact(tmp_path / "plain").model.calib_offsets is None
+
+
 @pytest.mark.parametrize("damage", ["tamper", "garbage", "shape", "manifest", "format"])
 def test_a_damaged_artifact_is_refused_with_a_typed_error(tmp_path: Path, damage: str) -> None:
     save_risk_artifact(tmp_path, _artifact())

@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from risk_helpers import synthetic_hazard
 
+from wavego.errors import ShapeError
 from wavego.executor.risk import prefix_risk
 from wavego.risk.calibration import KS, cumulative_risk, ece, prefix_metrics
 from wavego.risk.model import (
     HazardModel,
+    band_offsets,
     design,
+    fit_banded_prefix_platt,
     fit_hazard,
     fit_platt,
     fit_prefix_platt,
@@ -76,6 +80,42 @@ def test_a_miscalibrated_hazard_is_repaired_by_either_calibration() -> None:
     rows, y, off = person_period(x, fail_j, n_obs)
     a2, b2 = fit_platt(rows @ (W * 0.5) + (BASE * 0.5 + 1.5)[off], y)
     assert abs(a2 - 2.0) < 0.25 and abs(b2 + 3.0) < 0.5  # inverts the distortion
+
+
+def test_band_offsets_shift_each_band_after_the_first() -> None:
+    d = band_offsets(np.array([0.5, -1.0]), KS)
+    assert d.shape == (HORIZON,)
+    assert (d[:4] == 0).all() and (d[4:8] == 0.5).all() and (d[8:] == -1.0).all()
+    with pytest.raises(ShapeError, match="shifts"):
+        band_offsets(np.zeros(3), KS)
+    with pytest.raises(ShapeError, match="calib_offsets"):
+        HazardModel(BASE, W, np.zeros(3), np.ones(3), 1.0, 0.0, np.zeros(HORIZON - 1))
+
+
+def test_the_banded_calibration_repairs_what_one_shift_cannot() -> None:
+    """A hazard off by a different amount early and late (the prefix model's k = 8 bias):
+    one (a, b) trades R(4) against R(8); a shift per band repairs both, and R(k) stays
+    monotone in k."""
+    rng = np.random.default_rng(4)
+    truth_d = band_offsets(np.array([1.2, 0.4]), KS)
+    x, _, fail_j, n_obs = synthetic_hazard(3000, rng, W, BASE + truth_d)
+    model = HazardModel(BASE, W, np.zeros(3), np.ones(3))  # knows the effects, not the shift
+    z = model.raw_logits(x)
+    a, b = fit_prefix_platt(z, fail_j, n_obs, KS)
+    plain = prefix_metrics(cumulative_risk(model.with_calibration(a, b).hazard(x)),
+                           fail_j, n_obs)
+    a2, b2, d = fit_banded_prefix_platt(z, fail_j, n_obs, KS)
+    banded = model.with_calibration(a2, b2, d)
+    risk = cumulative_risk(banded.hazard(x))
+    fixed = prefix_metrics(risk, fail_j, n_obs)
+    assert max(plain[k].ece for k in KS) > 0.04, {k: plain[k].ece for k in KS}
+    assert max(fixed[k].ece for k in KS) < 0.03, {k: fixed[k].ece for k in KS}
+    assert (np.diff(risk, axis=1) >= 0).all()
+    assert abs(d[5] - 1.2) < 0.4 and abs(d[12] - 0.4) < 0.4 and d[0] == 0.0
+    # the person-period logits see the same shift at their offsets
+    rows, _, off = person_period(x, fail_j, n_obs)
+    np.testing.assert_allclose(banded.calibrate(rows @ W + BASE[off], off),
+                               a2 * (rows @ W + BASE[off]) + b2 + d[off])
 
 
 def test_person_period_stops_after_the_first_failure_and_at_censoring() -> None:

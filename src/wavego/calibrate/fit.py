@@ -1,10 +1,11 @@
 """Fit the hazard model on ``train``, calibrate it on ``calib``, evaluate it at prefix level.
 
 The ``calib`` episodes are split by episode index parity: the even half fits the calibration
-(a, b) (stepwise and prefix-level variants), the odd half is held out for the reported
-ECE/Brier/reliability and for the distribution-free budget, so neither figure is measured on
-data that fitted what it measures. Test-suite collections, when given, are evaluated with the
-final (prefix-calibrated) model and get the bound-against-observed report.
+(a, b) (stepwise and prefix-level variants) and the banded prefix-level (a, b, d), the odd
+half is held out for the reported ECE/Brier/reliability and for the distribution-free budget,
+so neither figure is measured on data that fitted what it measures. Test-suite collections,
+when given, are evaluated with the shipped (banded prefix-calibrated) model and get the
+bound-against-observed report.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from wavego.risk.calibration import (
 from wavego.risk.model import (
     HazardModel,
     design,
+    fit_banded_prefix_platt,
     fit_hazard,
     fit_platt,
     fit_prefix_platt,
@@ -80,12 +82,14 @@ class Fitted:
     raw: HazardModel
     stepwise: HazardModel
     prefix: HazardModel
+    banded: HazardModel  # the shipped one (`fit_banded_prefix_platt`)
     calib_fit: Dataset
     held_out: Dataset
 
 
 def fit_all(train: Dataset, calib: Dataset, l2: float = 1.0) -> Fitted:
-    """Hazard on train; stepwise and prefix-level calibrations on the even calib episodes."""
+    """Hazard on train; stepwise, prefix-level and banded prefix-level calibrations on the
+    even calib episodes."""
     rows, y, off = person_period(train.x, train.fail_j, train.n_obs)
     raw = fit_hazard(rows, y, off, l2)
     even = calib.episode % 2 == 0
@@ -97,8 +101,9 @@ def fit_all(train: Dataset, calib: Dataset, l2: float = 1.0) -> Fitted:
     rows_c, y_c, off_c = person_period(fit_part.x, fit_part.fail_j, fit_part.n_obs)
     a_s, b_s = fit_platt(_row_logits(raw, rows_c, off_c), y_c)
     a_p, b_p = fit_prefix_platt(z, fit_part.fail_j, fit_part.n_obs, KS)
+    a_d, b_d, d = fit_banded_prefix_platt(z, fit_part.fail_j, fit_part.n_obs, KS)
     return Fitted(raw, raw.with_calibration(a_s, b_s), raw.with_calibration(a_p, b_p),
-                  fit_part, held)
+                  raw.with_calibration(a_d, b_d, d), fit_part, held)
 
 
 def _row_logits(model: HazardModel, rows: F64, offset: np.ndarray) -> F64:
@@ -112,7 +117,7 @@ def evaluate(model: HazardModel, data: Dataset) -> tuple[dict[int, Metrics], Met
     hazard = model.hazard(data.x)
     risk = cumulative_risk(hazard)
     rows, y, off = person_period(data.x, data.fail_j, data.n_obs)
-    z = model.calib_a * _row_logits(model, rows, off) + model.calib_b
+    z = model.calibrate(_row_logits(model, rows, off), off)
     step = 0.5 * (1.0 + np.tanh(0.5 * z))
     return prefix_metrics(risk, data.fail_j, data.n_obs), stepwise_metrics(step, y)
 

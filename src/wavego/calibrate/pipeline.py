@@ -35,6 +35,7 @@ from wavego.risk.labels import CAUSES, FailureConfig, failed_within
 from wavego.risk.model import HazardModel
 from wavego.sim.episodes import make_suite
 
+SHIPPED = "banded"  # the calibration the artifact ships (`fit_banded_prefix_platt`)
 SWEEP_DELTAS = (0.05, 0.1, 0.2, 0.5)  # δ values swept, plus the learn-then-test δ̂
 # quantiles of a cue's largest value over the first 8 steps at calib replanning times: the
 # θ values swept for EntropyK and UncertaintyK (on the predictor's own scale)
@@ -113,31 +114,35 @@ def calibrate(cfg: CalibrateConfig, progress: bool = True) -> Path:
     tests = [load_dataset(p, str(_collection_config(p).get("split", p.name))) for p in cfg.tests]
     fitted = fit_all(train, calib, cfg.l2)
     held = fitted.held_out
-    variants = {"raw": fitted.raw, "stepwise": fitted.stepwise, "prefix": fitted.prefix}
+    variants = {"raw": fitted.raw, "stepwise": fitted.stepwise, "prefix": fitted.prefix,
+                SHIPPED: fitted.banded}
+    shipped = variants[SHIPPED]
     calib_rows = {f"{n} / calib-held": evaluate(m, held) for n, m in variants.items()}
-    calib_rows["prefix / train (in-sample hazard)"] = evaluate(fitted.prefix, train)
-    test_rows = {f"prefix / {t.name}": evaluate(fitted.prefix, t) for t in tests}
+    calib_rows[f"{SHIPPED} / train (in-sample hazard)"] = evaluate(shipped, train)
+    test_rows = {f"{SHIPPED} / {t.name}": evaluate(shipped, t) for t in tests}
     out = cfg.out
     out.mkdir(parents=True, exist_ok=True)
     figures = []
     for k in KS:
         name = f"reliability_k{k}.png"
         curves = {n: prefix_pairs(m, held, k) for n, m in variants.items()}
-        curves.update({f"prefix / {t.name}": prefix_pairs(fitted.prefix, t, k) for t in tests})
+        curves.update({f"{SHIPPED} / {t.name}": prefix_pairs(shipped, t, k) for t in tests})
         plot_reliability(out / name, curves, f"R_t({k}) vs failure within {k} "
                          f"(calib-held{' + tests' if tests else ''})")
         figures.append(name)
-    budgets, rates = _budgets(fitted.prefix, held, tests, cfg.alpha, cfg.epsilon)
+    budgets, rates = _budgets(shipped, held, tests, cfg.alpha, cfg.epsilon)
     ltt = budgets[0].delta
     predictor_id = str(tcfg["predictor_id"])
     info = {"alpha": cfg.alpha, "epsilon": cfg.epsilon,
             "budgets": [b.to_dict() for b in budgets],
-            "prefix_ece": {str(k): calib_rows["prefix / calib-held"][0][k].ece for k in KS},
+            "calibration": SHIPPED,
+            "prefix_ece": {str(k): calib_rows[f"{SHIPPED} / calib-held"][0][k].ece
+                           for k in KS},
             "train": str(cfg.train), "calib": str(cfg.calib)}
     thresholds = dict(FALLBACK_THRESHOLDS)
     if ltt is not None:
         thresholds["delta"] = ltt
-    save_risk_artifact(out, RiskArtifact(fitted.prefix, cues, failure, predictor_id,
+    save_risk_artifact(out, RiskArtifact(shipped, cues, failure, predictor_id,
                                          thresholds, info))
     rows, chosen = [], {}
     notes = []
@@ -160,7 +165,7 @@ def calibrate(cfg: CalibrateConfig, progress: bool = True) -> Path:
             chosen[sel] = best.value
             thresholds[key] = best.value
         info["sweep"] = [r.to_dict() for r in rows]
-        save_risk_artifact(out, RiskArtifact(fitted.prefix, cues, failure, predictor_id,
+        save_risk_artifact(out, RiskArtifact(shipped, cues, failure, predictor_id,
                                              thresholds, info))
     else:
         notes.append("no sweep run (--sweep-episodes 0): δ is the learn-then-test δ̂, the "
@@ -176,7 +181,7 @@ def calibrate(cfg: CalibrateConfig, progress: bool = True) -> Path:
                 f"{failure.stall_window} is nearly determined by the offset and the prefix-"
                 "level ECE there says little; k = 4 (collisions, transitions) is the "
                 "informative figure" if share["stall"] > 0.5 else ""))
-    worst = max(calib_rows["prefix / calib-held"][0][k].ece for k in KS)
+    worst = max(calib_rows[f"{SHIPPED} / calib-held"][0][k].ece for k in KS)
     notes.append(f"largest held-out prefix-level ECE over k ∈ {KS}: {worst:.3f} "
                  f"({'meets' if worst <= 0.05 else 'misses'} the 0.05 target)")
     rep = Report(list(cfg.commands), predictor_id, failure,

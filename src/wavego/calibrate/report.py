@@ -90,8 +90,9 @@ def write_report(path: Path, rep: Report) -> None:
               "R_t(k) = 1 − Π_{j≤k}(1 − r̂_{t+j}) against the observed failure within k; ECE over "
               "10 equal-width bins. *raw*: the hazard model fitted on train; *stepwise*: Platt "
               "(a, b) on the person-period rows of the even calib episodes; *prefix*: (a, b) "
-              "fitted on the prefix outcomes (k ∈ {4, 8, 16}) of the same episodes (shipped). "
-              "All evaluated on the odd calib episodes.", "",
+              "fitted on the prefix outcomes (k ∈ {4, 8, 16}) of the same episodes; *banded*: "
+              "(a, b) and a logit shift per band of offsets (5–8, 9–16) fitted on the same "
+              "prefix outcomes (shipped). All evaluated on the odd calib episodes.", "",
               *_metrics_table(rep.calibration), ""]
     if rep.tests:
         lines += ["### Test-suite collections (shipped model)", "",

@@ -54,7 +54,9 @@ def save_risk_artifact(folder: str | Path, art: RiskArtifact) -> Path:
             "scalar_cues": list(SCALAR_CUES), "horizon": HORIZON,
             "model": {"base": m.base.tolist(), "weights": m.weights.tolist(),
                       "mean": m.mean.tolist(), "std": m.std.tolist(),
-                      "calib_a": m.calib_a, "calib_b": m.calib_b},
+                      "calib_a": m.calib_a, "calib_b": m.calib_b,
+                      **({} if m.calib_offsets is None else
+                         {"calib_offsets": m.calib_offsets.tolist()})},
             "cues": art.cues.__dict__, "failure": art.failure.to_dict(),
             "predictor_id": art.predictor_id, "thresholds": art.thresholds, "info": art.info}
     write_json(out / MODEL_FILE, body, indent=1, allow_nan=False)
@@ -109,9 +111,11 @@ def load_risk_artifact(folder: str | Path) -> RiskArtifact:
     if not isinstance(mb, dict):
         raise RiskArtifactError("model", mb, "must be an object")
     f = len(FEATURES)
+    # calib_offsets: the banded calibration's shifts (absent in an artifact of the plain one)
+    offsets = _vector(mb, "calib_offsets", HORIZON) if "calib_offsets" in mb else None
     model = HazardModel(_vector(mb, "base", HORIZON), _vector(mb, "weights", f),
                         _vector(mb, "mean", f), _vector(mb, "std", f),
-                        _number(mb, "calib_a"), _number(mb, "calib_b"))
+                        _number(mb, "calib_a"), _number(mb, "calib_b"), offsets)
     if bool((model.std <= 0).any()):
         raise RiskArtifactError("model.std", model.std.tolist(), "must be positive")
     thresholds = body.get("thresholds")

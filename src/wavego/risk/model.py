@@ -4,8 +4,12 @@ A logistic model on cue features (`design`): a baseline log-odds per offset j (o
 offset cue) plus a linear effect of the standardised cue features, fitted by penalised
 maximum likelihood on person-period rows (`person_period`: one row per replanning time and
 offset while the prefix survives). Calibration keeps the hazard form, so R_t(k) stays
-monotone in k: r̃ = σ(a · logit r̂ + b), with (a, b) fitted either on person-period rows
-(stepwise, `fit_platt`) or on the prefix-level outcomes for k ∈ 𝒦 (`fit_prefix_platt`).
+monotone in k: r̃ = σ(a · logit r̂ + b + d_j), with (a, b) fitted either on person-period
+rows (stepwise, `fit_platt`) or on the prefix-level outcomes for k ∈ 𝒦 (`fit_prefix_platt`),
+d_j = 0; or (a, b, d) on the prefix-level outcomes with one shift d per band of offsets
+between consecutive k of 𝒦 (`fit_banded_prefix_platt`: j ≤ 4, 5..8, 9..16; the first band's
+shift is b itself). A shift per band moves R_t(8) without moving R_t(4) — a single (a, b) has
+to trade the two off — and every r̃ stays in (0, 1), so R_t(k) stays monotone in k.
 """
 
 from __future__ import annotations
@@ -106,21 +110,40 @@ class HazardModel:
     std: F64  # (F,)
     calib_a: float = 1.0
     calib_b: float = 0.0
+    calib_offsets: F64 | None = None  # (H,) d_j added to the calibrated logits; None: 0
+
+    def __post_init__(self) -> None:
+        h = self.base.shape[0]
+        if self.calib_offsets is not None:
+            d = np.asarray(self.calib_offsets, np.float64)
+            if d.shape != (h,) or not bool(np.isfinite(d).all()):
+                raise ShapeError("calib_offsets", d.shape, f"must be ({h},) finite numbers")
+            object.__setattr__(self, "calib_offsets", d)
 
     def raw_logits(self, x: F64) -> F64:
         """Uncalibrated hazard logits, x (..., H, F) -> (..., H)."""
         z: F64 = ((x - self.mean) / self.std) @ self.weights + self.base
         return z
 
+    def calibrate(self, z: F64, offset: np.ndarray | None = None) -> F64:
+        """Calibrated logits of raw logits ``z``: (..., H) along the offsets, or at the
+        offsets j − 1 given in ``offset`` (person-period rows, same shape as ``z``)."""
+        out: F64 = self.calib_a * z + self.calib_b
+        if self.calib_offsets is not None:
+            out = out + (self.calib_offsets if offset is None else self.calib_offsets[offset])
+        return out
+
     def logits(self, x: F64) -> F64:
-        return self.calib_a * self.raw_logits(x) + self.calib_b
+        return self.calibrate(self.raw_logits(x))
 
     def hazard(self, x: F64) -> F64:
         """r̂ (..., H) in (0, 1)."""
         return _sigmoid(self.logits(x))
 
-    def with_calibration(self, a: float, b: float) -> HazardModel:
-        return HazardModel(self.base, self.weights, self.mean, self.std, float(a), float(b))
+    def with_calibration(self, a: float, b: float,
+                         offsets: F64 | None = None) -> HazardModel:
+        return HazardModel(self.base, self.weights, self.mean, self.std, float(a), float(b),
+                           None if offsets is None else np.asarray(offsets, np.float64))
 
 
 def fit_hazard(x: F64, y: np.ndarray, offset: np.ndarray, l2: float = 1.0,
@@ -164,11 +187,13 @@ def fit_platt(z: F64, y: np.ndarray) -> tuple[float, float]:
 
 
 def prefix_log_loss(z: F64, fail_j: np.ndarray, n_obs: np.ndarray, ks: tuple[int, ...],
-                    a: float, b: float) -> float:
-    """Mean binary log loss of R_t(k) from σ(a z + b) against failure-within-k, over k."""
+                    a: float, b: float, offsets: F64 | None = None) -> float:
+    """Mean binary log loss of R_t(k) from σ(a z + b + d) against failure-within-k, over k
+    (``offsets``: d_j (H,), default 0)."""
     from wavego.risk.labels import failed_within
 
-    log_surv = -np.cumsum(_softplus(a * z + b), axis=1)  # (R, H) log Π(1 − r)
+    u = a * z + b if offsets is None else a * z + b + offsets
+    log_surv = -np.cumsum(_softplus(u), axis=1)  # (R, H) log Π(1 − r)
     total, count = 0.0, 0
     for k in ks:
         y, known = failed_within(fail_j, n_obs, k)
@@ -187,3 +212,31 @@ def fit_prefix_platt(z: F64, fail_j: np.ndarray, n_obs: np.ndarray,
                    np.array([1.0, 0.0]), method="Nelder-Mead",
                    options={"xatol": 1e-4, "fatol": 1e-7, "maxiter": 400})
     return float(res.x[0]), float(res.x[1])
+
+
+def band_offsets(shifts: F64, ks: tuple[int, ...], horizon: int = HORIZON) -> F64:
+    """d_j (H,): 0 for j <= ks[0], ``shifts[i − 1]`` for ks[i − 1] < j <= ks[i] (and the last
+    shift beyond ks[-1]); ``shifts`` has len(ks) − 1 entries."""
+    if len(shifts) != len(ks) - 1:
+        raise ShapeError("shifts", len(shifts), f"must be {len(ks) - 1} (one per band after "
+                         "the first)")
+    d = np.zeros(horizon, np.float64)
+    for i in range(1, len(ks)):
+        d[ks[i - 1]:] = float(shifts[i - 1])
+    return d
+
+
+def fit_banded_prefix_platt(z: F64, fail_j: np.ndarray, n_obs: np.ndarray,
+                            ks: tuple[int, ...]) -> tuple[float, float, F64]:
+    """Prefix-level calibration with a shift per band of offsets: (a, b, d (H,)) minimising
+    the log loss of R_t(k) over k ∈ ``ks`` (`band_offsets`), started at the plain fit."""
+    a0, b0 = fit_prefix_platt(z, fail_j, n_obs, ks)
+    h = z.shape[1]
+
+    def loss(p: F64) -> float:
+        return prefix_log_loss(z, fail_j, n_obs, ks, float(p[0]), float(p[1]),
+                               band_offsets(p[2:], ks, h))
+
+    res = minimize(loss, np.array([a0, b0, *([0.0] * (len(ks) - 1))]), method="Nelder-Mead",
+                   options={"xatol": 1e-4, "fatol": 1e-7, "maxiter": 1200})
+    return float(res.x[0]), float(res.x[1]), band_offsets(res.x[2:], ks, h)

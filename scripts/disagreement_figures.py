@@ -54,9 +54,10 @@ def main() -> None:
 
     import torch
 
+    from wavego._ranking import rank_auc as auc
     from wavego.predictor.checkpoint import load_checkpoint
     from wavego.predictor.dataset import ShardDataset
-    from wavego.predictor.offline import auc, failure_soon
+    from wavego.predictor.offline import failure_soon
     from wavego.predictor.tensors import batch_inputs
 
     torch.set_num_threads(args.threads)

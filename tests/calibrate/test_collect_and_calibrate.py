@@ -99,6 +99,10 @@ def test_calibrate_writes_the_artifact_report_and_figures(tmp_path: Path,
     art = load_risk_artifact(out)
     report = (out / "calibration.md").read_text()
     assert "sustained lack of goal progress" in report and "observed on id" in report
+    # the shipped calibration is the banded one; the report states ECE and AUC per collection
+    assert art.info["calibration"] == "banded" and art.model.calib_offsets is not None
+    assert "| banded / id |" in report and "ECE, Brier, AUC" in report
+    assert "banded / calib-held: ECE " in report and "banded / id: ECE " in report
     for k in (4, 8, 16):
         assert (out / f"reliability_k{k}.png").stat().st_size > 1000
         assert art.info["prefix_ece"][str(k)] < 0.15  # a learnable hazard (120 held-out records)

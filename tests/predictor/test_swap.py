@@ -14,9 +14,10 @@ import pytest
 import torch
 from predictor_helpers import tiny_config
 
+from wavego._ranking import rank_auc as auc
 from wavego.predictor.config import TrainConfig
 from wavego.predictor.model import WorldActionModel
-from wavego.predictor.offline import SWAP_STEPS, auc, other_episode, r2, swap_effect
+from wavego.predictor.offline import SWAP_STEPS, other_episode, r2, swap_effect
 from wavego.predictor.synthetic import SyntheticDataset, conditioned_batch
 from wavego.predictor.train import fresh_state, train_step
 

@@ -21,7 +21,7 @@ from wavego.calibrate.report import Report, write_report
 from wavego.calibrate.sweep import choose, run_sweep
 from wavego.errors import ConfigError
 from wavego.risk.artifact import RiskArtifact, save_risk_artifact
-from wavego.risk.calibration import KS, cumulative_risk, plot_reliability
+from wavego.risk.calibration import KS, Metrics, cumulative_risk, plot_reliability
 from wavego.risk.conformal import (
     BudgetChoice,
     conformal_risk_control,
@@ -98,6 +98,22 @@ def _budgets(model: HazardModel, held: Dataset, tests: list[Dataset], alpha: flo
             tu = unit_losses(prefix_losses(tr, t.fail_j, t.n_obs, deltas), t.episode)
             rates[c.method][t.name] = rate_at(tu, deltas, c.delta)
     return choices, rates
+
+
+ECE_GOAL, AUC_GOAL = 0.05, 0.70  # issue 16: per suite, at every k of KS
+
+
+def _goal_notes(rows: dict[str, tuple[dict[int, Metrics], Metrics]]) -> list[str]:
+    """One line per collection: its prefix-level ECE and AUC per k against the goals."""
+    out = []
+    for name, (per_k, _) in rows.items():
+        ece_ok = all(per_k[k].ece <= ECE_GOAL for k in KS)
+        auc_ok = all(per_k[k].auc >= AUC_GOAL for k in KS)
+        out.append(f"{name}: ECE " + " / ".join(f"{per_k[k].ece:.3f}" for k in KS)
+                   + f" ({'meets' if ece_ok else 'misses'} <= {ECE_GOAL} at every k), AUC "
+                   + " / ".join(f"{per_k[k].auc:.3f}" for k in KS)
+                   + f" ({'meets' if auc_ok else 'misses'} >= {AUC_GOAL} at every k)")
+    return out
 
 
 def calibrate(cfg: CalibrateConfig, progress: bool = True) -> Path:
@@ -184,6 +200,8 @@ def calibrate(cfg: CalibrateConfig, progress: bool = True) -> Path:
     worst = max(calib_rows[f"{SHIPPED} / calib-held"][0][k].ece for k in KS)
     notes.append(f"largest held-out prefix-level ECE over k ∈ {KS}: {worst:.3f} "
                  f"({'meets' if worst <= 0.05 else 'misses'} the 0.05 target)")
+    notes += _goal_notes({f"{SHIPPED} / calib-held": calib_rows[f"{SHIPPED} / calib-held"],
+                          **test_rows})
     rep = Report(list(cfg.commands), predictor_id, failure,
                  {d.name: _summary(d) for d in (train, calib, *tests)},
                  calib_rows, test_rows, figures, budgets, rates, rows, chosen,

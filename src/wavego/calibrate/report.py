@@ -41,11 +41,12 @@ class Report:
 
 def _metrics_table(rows: dict[str, tuple[dict[int, Metrics], Metrics]]) -> list[str]:
     head = "| model / data | " + " | ".join(
-        f"k={k}: n, observed, predicted, ECE, Brier" for k in KS) + " | stepwise ECE, Brier |"
+        f"k={k}: n, observed, predicted, ECE, Brier, AUC" for k in KS) + (
+        " | stepwise ECE, Brier |")
     out = [head, "|" + " --- |" * (len(KS) + 2)]
     for name, (per_k, step) in rows.items():
         cells = [f"{m.n}, {_f(m.observed_rate)}, {_f(m.mean_predicted)}, **{_f(m.ece)}**, "
-                 f"{_f(m.brier)}" for m in (per_k[k] for k in KS)]
+                 f"{_f(m.brier)}, {_f(m.auc)}" for m in (per_k[k] for k in KS)]
         out.append(f"| {name} | " + " | ".join(cells) + f" | {_f(step.ece)}, {_f(step.brier)} |")
     return out
 

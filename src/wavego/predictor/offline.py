@@ -34,6 +34,7 @@ from typing import Literal
 import numpy as np
 import torch
 
+from wavego._ranking import rank_auc
 from wavego.predictor.batch import NODE_ABSENT, NODE_LAST, Batch
 from wavego.predictor.dataset import ShardDataset
 from wavego.predictor.model import WorldActionModel
@@ -112,20 +113,6 @@ def r2(y: np.ndarray, p: np.ndarray) -> float:
     return 1.0 - float(((y - p) ** 2).sum()) / sst if sst > 0 else float("nan")
 
 
-def auc(score: np.ndarray, label: np.ndarray) -> float | None:
-    """Area under the ROC curve (Mann–Whitney, ties counted half); None if one class only."""
-    pos, neg = score[label], score[~label]
-    if not len(pos) or not len(neg):
-        return None
-    ranks = np.empty(len(score))
-    order = np.argsort(score, kind="stable")
-    ranks[order] = np.arange(1, len(score) + 1)
-    for v in np.unique(score):  # average ranks of ties
-        tie = score == v
-        ranks[tie] = ranks[tie].mean()
-    return float((ranks[label].sum() - len(pos) * (len(pos) + 1) / 2) / (len(pos) * len(neg)))
-
-
 def _previous_label(data: ShardDataset, anchors: np.ndarray) -> np.ndarray:
     """The expert's label of step t - 1 for each anchor (the rest action at t = 0)."""
     first, t, _ = data.anchor_rows(anchors)
@@ -182,7 +169,7 @@ def evaluate(model: WorldActionModel, data: ShardDataset, rng: np.random.Generat
         swap_node=_mean(node_fx) if node_fx else None, swap_goal=_mean(goal_fx),
         swap_goal_last=_mean(last_fx) if last_fx else None,
         latent_std=float(np.concatenate(lat).std(axis=0).mean()),
-        disagreement_auc=auc(np.concatenate(dis), fail), failures=int(fail.sum()))
+        disagreement_auc=rank_auc(np.concatenate(dis), fail), failures=int(fail.sum()))
 
 
 def _mean(fx: list[SwapEffect]) -> SwapEffect:

@@ -3,7 +3,9 @@
 The paper evaluates cumulative risk at each candidate length because stepwise calibration
 alone does not ensure prefix-level calibration; `prefix_metrics` does the former and
 `stepwise_metrics` the latter, so the two can be compared. ECE uses ``bins`` equal-width
-bins of the predicted probability, weighted by their counts.
+bins of the predicted probability, weighted by their counts. AUC (`rank_auc`) says whether the
+risk *ranks* failures above the rest, which calibration alone does not (a constant at the base
+rate is calibrated and ranks nothing).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wavego._ranking import rank_auc
 from wavego.errors import ShapeError
 from wavego.risk.labels import failed_within
 from wavego.types import F64
@@ -67,9 +70,14 @@ class Metrics:
     mean_predicted: float
     ece: float
     brier: float
+    auc: float = float("nan")  # `rank_auc`
 
     def to_dict(self) -> dict[str, float | int]:
         return asdict(self)
+
+
+def _nan(v: float | None) -> float:
+    return float("nan") if v is None else v
 
 
 def _metrics(p: F64, y: np.ndarray, bins: int) -> Metrics:
@@ -77,7 +85,7 @@ def _metrics(p: F64, y: np.ndarray, bins: int) -> Metrics:
     if p.size == 0:
         return Metrics(0, float("nan"), float("nan"), float("nan"), float("nan"))
     return Metrics(int(p.size), float(yf.mean()), float(p.mean()), ece(p, yf, bins),
-                   brier(p, yf))
+                   brier(p, yf), _nan(rank_auc(p, yf)))
 
 
 def prefix_outcomes(risk: F64, fail_j: np.ndarray, n_obs: np.ndarray, k: int

@@ -103,6 +103,7 @@ def test_calibrate_writes_the_artifact_report_and_figures(tmp_path: Path,
     assert art.info["calibration"] == "banded" and art.model.calib_offsets is not None
     assert "| banded / id |" in report and "ECE, Brier, AUC" in report
     assert "banded / calib-held: ECE " in report and "banded / id: ECE " in report
+    assert "a perfectly calibrated model: <= " in report
     for k in (4, 8, 16):
         assert (out / f"reliability_k{k}.png").stat().st_size > 1000
         assert art.info["prefix_ece"][str(k)] < 0.15  # a learnable hazard (120 held-out records)

@@ -10,7 +10,7 @@ from risk_helpers import synthetic_hazard
 
 from wavego.errors import ShapeError
 from wavego.executor.risk import prefix_risk
-from wavego.risk.calibration import KS, cumulative_risk, ece, prefix_metrics
+from wavego.risk.calibration import KS, cumulative_risk, ece, ece_null, prefix_metrics
 from wavego.risk.model import (
     HazardModel,
     band_offsets,
@@ -80,6 +80,20 @@ def test_a_miscalibrated_hazard_is_repaired_by_either_calibration() -> None:
     rows, y, off = person_period(x, fail_j, n_obs)
     a2, b2 = fit_platt(rows @ (W * 0.5) + (BASE * 0.5 + 1.5)[off], y)
     assert abs(a2 - 2.0) < 0.25 and abs(b2 + 3.0) < 0.5  # inverts the distortion
+
+
+def test_the_calibrated_null_bounds_a_calibrated_model_and_not_a_biased_one() -> None:
+    """ece_null: what a perfectly calibrated model scores at 95 % on these predictions —
+    a calibrated sample lands under it about 95 % of the time, a biased one above it."""
+    rng = np.random.default_rng(5)
+    p = rng.uniform(0.2, 0.8, 600)
+    bound = ece_null(p, np.random.default_rng(0))
+    assert 0.02 < bound < 0.08  # the noise floor of 600 predictions, not 0
+    inside = [ece(p, (rng.random(600) < p).astype(float)) <= bound for _ in range(200)]
+    assert 0.88 <= np.mean(inside) <= 0.99
+    biased = (rng.random(600) < np.clip(p + 0.12, 0, 1)).astype(float)
+    assert ece(p, biased) > bound
+    assert ece_null(p, np.random.default_rng(0)) == bound  # seeded: reproducible
 
 
 def test_band_offsets_shift_each_band_after_the_first() -> None:

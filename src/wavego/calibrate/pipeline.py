@@ -21,7 +21,7 @@ from wavego.calibrate.report import Report, write_report
 from wavego.calibrate.sweep import choose, run_sweep
 from wavego.errors import ConfigError
 from wavego.risk.artifact import RiskArtifact, save_risk_artifact
-from wavego.risk.calibration import KS, Metrics, cumulative_risk, plot_reliability
+from wavego.risk.calibration import KS, Metrics, cumulative_risk, ece_null, plot_reliability
 from wavego.risk.conformal import (
     BudgetChoice,
     conformal_risk_control,
@@ -34,6 +34,7 @@ from wavego.risk.cues import STEP_CUES, CueConfig
 from wavego.risk.labels import CAUSES, FailureConfig, failed_within
 from wavego.risk.model import HazardModel
 from wavego.sim.episodes import make_suite
+from wavego.types import F64
 
 SHIPPED = "banded"  # the calibration the artifact ships (`fit_banded_prefix_platt`)
 SWEEP_DELTAS = (0.05, 0.1, 0.2, 0.5)  # δ values swept, plus the learn-then-test δ̂
@@ -101,17 +102,24 @@ def _budgets(model: HazardModel, held: Dataset, tests: list[Dataset], alpha: flo
 
 
 ECE_GOAL, AUC_GOAL = 0.05, 0.70  # issue 16: per suite, at every k of KS
+NULL_SEED = 0  # the outcome draws of `ece_null` in the report
 
 
-def _goal_notes(rows: dict[str, tuple[dict[int, Metrics], Metrics]]) -> list[str]:
-    """One line per collection: its prefix-level ECE and AUC per k against the goals."""
+def _goal_notes(rows: dict[str, tuple[dict[int, Metrics], Metrics]],
+                pairs: dict[str, dict[int, tuple[F64, np.ndarray]]]) -> list[str]:
+    """One line per collection: its prefix-level ECE and AUC per k against the goals, and the
+    ECE a perfectly calibrated model would reach at 95 % on the same predictions (`ece_null`,
+    seeded: the same report every run)."""
     out = []
     for name, (per_k, _) in rows.items():
+        rng = np.random.default_rng(NULL_SEED)
+        null = [ece_null(pairs[name][k][0], rng) for k in KS]
         ece_ok = all(per_k[k].ece <= ECE_GOAL for k in KS)
         auc_ok = all(per_k[k].auc >= AUC_GOAL for k in KS)
         out.append(f"{name}: ECE " + " / ".join(f"{per_k[k].ece:.3f}" for k in KS)
-                   + f" ({'meets' if ece_ok else 'misses'} <= {ECE_GOAL} at every k), AUC "
-                   + " / ".join(f"{per_k[k].auc:.3f}" for k in KS)
+                   + f" ({'meets' if ece_ok else 'misses'} <= {ECE_GOAL} at every k; a "
+                   "perfectly calibrated model: <= " + " / ".join(f"{v:.3f}" for v in null)
+                   + " at 95 %), AUC " + " / ".join(f"{per_k[k].auc:.3f}" for k in KS)
                    + f" ({'meets' if auc_ok else 'misses'} >= {AUC_GOAL} at every k)")
     return out
 
@@ -200,8 +208,10 @@ def calibrate(cfg: CalibrateConfig, progress: bool = True) -> Path:
     worst = max(calib_rows[f"{SHIPPED} / calib-held"][0][k].ece for k in KS)
     notes.append(f"largest held-out prefix-level ECE over k ∈ {KS}: {worst:.3f} "
                  f"({'meets' if worst <= 0.05 else 'misses'} the 0.05 target)")
-    notes += _goal_notes({f"{SHIPPED} / calib-held": calib_rows[f"{SHIPPED} / calib-held"],
-                          **test_rows})
+    goal_rows = {f"{SHIPPED} / calib-held": calib_rows[f"{SHIPPED} / calib-held"], **test_rows}
+    goal_data = {f"{SHIPPED} / calib-held": held, **{f"{SHIPPED} / {t.name}": t for t in tests}}
+    notes += _goal_notes(goal_rows, {n: {k: prefix_pairs(shipped, d, k) for k in KS}
+                                     for n, d in goal_data.items()})
     rep = Report(list(cfg.commands), predictor_id, failure,
                  {d.name: _summary(d) for d in (train, calib, *tests)},
                  calib_rows, test_rows, figures, budgets, rates, rows, chosen,

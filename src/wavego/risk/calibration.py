@@ -59,6 +59,17 @@ def ece(p: F64, y: np.ndarray, bins: int = 10) -> float:
                                                           rel.counts, strict=True) if c))
 
 
+def ece_null(p: F64, rng: np.random.Generator, q: float = 0.95, draws: int = 400,
+             bins: int = 10) -> float:
+    """The ``q`` quantile of the ECE a *perfectly calibrated* model would show on these
+    predictions: outcomes drawn y ~ Bernoulli(p), ``draws`` times. An observed ECE above it
+    is a miscalibration the sample can see; below it, finite-sample noise can explain it."""
+    if p.size == 0:
+        return float("nan")
+    null = [ece(p, (rng.random(p.size) < p).astype(np.float64), bins) for _ in range(draws)]
+    return float(np.quantile(null, q))
+
+
 def brier(p: F64, y: np.ndarray) -> float:
     return float(np.mean((p - np.asarray(y, dtype=np.float64)) ** 2)) if p.size else float("nan")
 

@@ -15,7 +15,8 @@ alignment, and no alternative start that fits about as well somewhere else
 (`ambiguity_m`). The answer is the node's pose in the robot's body frame.
 
 Nearest neighbours from scipy's k-d tree (the route layer is not the executor's: `import
-wavego.executor` still needs numpy alone).
+wavego.executor` still needs numpy alone); the ICP itself, all starts in lock step and with
+the look-ups that cannot change skipped, is `wavego.route._icp`.
 """
 
 from __future__ import annotations
@@ -24,15 +25,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from wavego._angles import wrap
 from wavego.errors import ConfigError, ShapeError
 from wavego.robot_spec import DEFAULT_ROBOT, CameraMount
+from wavego.route._icp import Pose, icp_from
 from wavego.route.memory import _positive
 from wavego.types import F32, F64
-
-Pose = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
@@ -141,58 +140,6 @@ def spread(pts: F64) -> float:
     return float(np.sqrt(max(float(np.linalg.eigvalsh(np.cov(pts.T))[0]), 0.0)))
 
 
-def _transform(pts: F64, pose: Pose) -> F64:
-    x, y, yaw = pose
-    c, s = math.cos(yaw), math.sin(yaw)
-    out: F64 = pts @ np.array([[c, s], [-s, c]]) + np.array([x, y])
-    return out
-
-
-def _nearest(src: F64, tree: cKDTree) -> tuple[np.ndarray, np.ndarray]:
-    """Index of and squared distance to each source point's nearest destination point."""
-    dist, idx = tree.query(src)
-    return np.asarray(idx), np.asarray(dist) ** 2
-
-
-def _fit(a: F64, b: F64) -> Pose:
-    """The rigid 2-D transform taking points ``a`` onto ``b`` (least squares)."""
-    ca, cb = a.mean(axis=0), b.mean(axis=0)
-    aa, bb = a - ca, b - cb
-    sxx = float((aa[:, 0] * bb[:, 0] + aa[:, 1] * bb[:, 1]).sum())
-    sxy = float((aa[:, 0] * bb[:, 1] - aa[:, 1] * bb[:, 0]).sum())
-    yaw = math.atan2(sxy, sxx)
-    c, s = math.cos(yaw), math.sin(yaw)
-    tx = cb[0] - (c * ca[0] - s * ca[1])
-    ty = cb[1] - (s * ca[0] + c * ca[1])
-    return (tx, ty, yaw)
-
-
-def _icp(src: F64, dst: F64, tree: cKDTree, start: Pose, config: RegisterConfig
-         ) -> tuple[Pose, float]:
-    """Trimmed ICP from ``start`` (the closest ``trim`` share of pairs: robust while far off),
-    then refined on every pair within 2 ``inlier_m`` (trimming alone can settle where the
-    dropped share is the part that does not fit); the pose and its inlier share."""
-    pose = start
-    keep = max(3, round(config.trim * len(src)))
-    for refine in (False, True):
-        for _ in range(config.iterations):
-            moved = _transform(src, pose)
-            idx, d2 = _nearest(moved, tree)
-            if refine:
-                sel = np.flatnonzero(d2 <= (2.0 * config.inlier_m) ** 2)
-                if len(sel) < 3:
-                    break
-            else:
-                sel = np.argsort(d2)[:keep]
-            new = _fit(src[sel], dst[idx[sel]])
-            step = math.hypot(new[0] - pose[0], new[1] - pose[1]) + abs(wrap(new[2] - pose[2]))
-            pose = new
-            if step < 1e-4:
-                break
-    _, d2 = _nearest(_transform(src, pose), tree)
-    return pose, float(np.mean(d2 <= config.inlier_m ** 2))
-
-
 def register(node_pts: F64, scan_pts: F64, estimate: Pose,
              config: RegisterConfig = DEFAULT_REGISTER,
              alternatives: tuple[Pose, ...] = ()) -> Registration | None:
@@ -206,16 +153,12 @@ def register(node_pts: F64, scan_pts: F64, estimate: Pose,
     if spread(node_pts) < config.min_spread:
         return None
     g, gy = config.search_xy, config.search_yaw
-    tree = cKDTree(scan_pts)
     seeds = (estimate, *alternatives)
-    results: list[tuple[float, Pose]] = []
-    for ex, ey, eyaw in seeds:
-        for dyaw in ((0.0,) if gy == 0 else (0.0, -gy, gy)):
-            for ox in (0.0, -g, g):
-                for oy in (0.0, -g, g):
-                    pose, share = _icp(node_pts, scan_pts, tree,
-                                       (ex + ox, ey + oy, eyaw + dyaw), config)
-                    results.append((share, pose))
+    starts = [(ex + ox, ey + oy, eyaw + dyaw) for ex, ey, eyaw in seeds
+              for dyaw in ((0.0,) if gy == 0 else (0.0, -gy, gy))
+              for ox in (0.0, -g, g) for oy in (0.0, -g, g)]
+    results = icp_from(node_pts, scan_pts, starts, config.iterations, config.trim,
+                       config.inlier_m)
     results.sort(key=lambda r: -r[0])
     best_share, best = results[0]
     if best_share < config.min_inlier_share:

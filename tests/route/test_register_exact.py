@@ -94,13 +94,16 @@ def _reference_icp(node: np.ndarray, scan: np.ndarray, starts: list[Pose],
 
 
 def _reference_register(node: np.ndarray, scan: np.ndarray, estimate: Pose,
-                        config: RegisterConfig, alternatives: tuple[Pose, ...],
-                        results: list[tuple[float, Pose]]) -> Registration | None:
-    """`register` as it was, given `_reference_icp`'s results for its starts."""
+                        config: RegisterConfig, alternatives: tuple[Pose, ...] = (),
+                        results: list[tuple[float, Pose]] | None = None
+                        ) -> Registration | None:
+    """`register` as it was (``results``: `_reference_icp`'s for its starts, when known)."""
     if len(node) < config.min_points or len(scan) < config.min_points:
         return None
     if spread(node) < config.min_spread:
         return None
+    if results is None:
+        results = _reference_icp(node, scan, _starts(estimate, alternatives, config), config)
     results = sorted(results, key=lambda r: -r[0])
     best_share, best = results[0]
     if best_share < config.min_inlier_share:

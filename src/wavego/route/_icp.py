@@ -1,28 +1,25 @@
 """Trimmed 2-D ICP from many starts at once, with the answers of one start at a time.
 
 `wavego.route.register` aligns a node's view points with the live scan from a grid of starts
-(9 per estimate), each up to 2 × ``iterations`` steps, and each step needs every view point's
-nearest scan point. Run one start after the other with one `cKDTree.query` per step, that
-was most of a closed-loop episode's wall time. Here the same steps cost much less, and every
-answer is the same to the bit:
+(9 per estimate), each up to 2 × ``iterations`` steps, and every step needs each view
+point's nearest scan point. Run one start after the other with a `cKDTree.query` per step,
+that was most of a closed-loop episode's wall time. Here the same steps cost less, and every
+answer is the same to the bit (tests/route/test_register_exact.py keeps the plain algorithm
+and compares):
 
-* the starts advance in lock step, and the look-ups of all of them go to scipy in one call
-  per step (cKDTree answers each query point on its own: the other points of a call change
-  nothing);
-* a look-up is skipped where it cannot change: `Nearest` keeps, for each view point of each
-  start, its `K` nearest scan points where it was last looked up (the anchor). A point moved
-  by ``d`` from its anchor is nearest to the closest of these candidates now, unique, when
-  that one is closer by more than `MARGIN` than both the second-closest candidate and the
-  K-th distance at the anchor less ``d`` (no other scan point can be nearer). Its distance is
-  then recomputed as cKDTree computes it, ``dx*dx + dy*dy`` of the scan point minus the query
-  point, and the square root; every other point is looked up again, and one whose nearest is
-  not unique by `MARGIN` (a tie, where cKDTree's choice depends on its search order) is
-  answered by a one-nearest query as before;
-* one step's outcome depends on the pose alone (same view, same scan), so a pose met again —
-  two starts that fell into the same pose, a start that cycles — reuses it.
-
-Each start's ICP step itself (`_step`: the trimmed or the inlier selection, `fit`, the
-convergence test) is the arithmetic of the one-start code, on the same arrays.
+* the starts advance in lock step (`icp_from`): each round looks up the poses of all of them
+  at once, then takes one step of each;
+* a step's outcome depends on the pose alone (same view, same scan), so a pose met before —
+  two starts that fell into the same pose, a start that cycles — reuses its look-up and its
+  step (`_Table`, and the step memo);
+* `Nearest` answers a look-up as cKDTree does, point by point, but skips the tree where a
+  certificate proves the answer (the nearest of a few scan points known to be near, by a
+  margin) and computes the distance as cKDTree computes it; the rest go to the tree in one
+  query (cKDTree answers each point on its own, whatever else is in the call);
+* the arithmetic of each step is the one-start code's: the same selection of pairs, in the
+  same order (`_steps`), the same fit (`fit_many`: the reductions on each start's own slice,
+  only the elementwise operations over all starts at once), the same rotation (one BLAS
+  product per pose, `transform_many`) and the same convergence test.
 """
 
 from __future__ import annotations
@@ -108,10 +105,10 @@ class Nearest:
         self.k = K if len(dst) > K else 0  # 0: too few scan points to certify, look up all
         size = n_starts * n_src
         # nan: never looked up, so no test passes
-        self.anchor = np.full((size, 2), np.nan)
+        self.ax, self.ay = np.full(size, np.nan), np.full(size, np.nan)  # the anchors
         self.near = np.zeros((2, size), np.intp)  # the two scan points nearest the anchor
         self.third = np.full(size, np.nan)  # no other scan point is nearer the anchor
-        self.origin = np.full((size, 2), np.nan)
+        self.ox, self.oy = np.full(size, np.nan), np.full(size, np.nan)  # the origins
         self.cand = np.zeros((K, size), np.intp)  # the K scan points nearest the origin
         self.kth = np.full(size, np.nan)  # no other scan point is nearer the origin
         self.fresh = np.ones(n_starts, bool)  # starts not looked up yet
@@ -124,49 +121,47 @@ class Nearest:
             dist, idx = self.tree.query(moved.reshape(-1, 2))
             return np.asarray(idx).reshape(shape), np.asarray(dist).reshape(shape)
         flat = (slots[:, None] * self.n_src + np.arange(self.n_src)).ravel()
-        q = moved.reshape(-1, 2)
+        qx, qy = moved[..., 0].ravel(), moved[..., 1].ravel()
         fresh = bool(self.fresh[slots].all())
         self.fresh[slots] = False
         if fresh:  # nothing to certify with yet: all to the tree
-            idx, dist = np.empty(len(q), np.intp), np.empty(len(q))
-            self._look_up(flat, q, np.arange(len(q)), idx, dist)
+            idx, dist = np.empty(len(qx), np.intp), np.empty(len(qx))
+            self._look_up(flat, qx, qy, np.arange(len(qx)), idx, dist)
             return idx.reshape(shape), dist.reshape(shape)
-        idx, dist, ok = self._anchored(flat, q)
+        idx, dist, ok = self._anchored(flat, qx, qy)
         todo = np.flatnonzero(~ok)
         if len(todo):
-            todo = self._candidates(flat, todo, q, idx, dist)
+            todo = self._candidates(flat, todo, qx, qy, idx, dist)
         if len(todo):
-            self._look_up(flat[todo], q[todo], todo, idx, dist)
+            self._look_up(flat[todo], qx[todo], qy[todo], todo, idx, dist)
         return idx.reshape(shape), dist.reshape(shape)
 
-    def _anchored(self, flat: Intp, q: F64) -> tuple[Intp, F64, np.ndarray]:
+    def _anchored(self, flat: Intp, qx: F64, qy: F64) -> tuple[Intp, F64, np.ndarray]:
         """(1): the nearer of each point's anchor's two, its distance, and whether certified."""
-        qx, qy = q[:, 0], q[:, 1]
-        d = q - self.anchor[flat]
-        moved_by = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
-        i1, i2 = self.near[0, flat], self.near[1, flat]
-        dx, dy = self.dst_x[i1] - qx, self.dst_y[i1] - qy
-        f1 = np.sqrt(dx * dx + dy * dy)
-        dx, dy = self.dst_x[i2] - qx, self.dst_y[i2] - qy
-        f2 = np.sqrt(dx * dx + dy * dy)
-        dist = np.minimum(f1, f2)
-        ok = np.minimum(np.maximum(f1, f2), self.third[flat] - moved_by) - dist > MARGIN
-        idx: Intp = np.where(f2 < f1, i2, i1)
+        dx, dy = qx - self.ax[flat], qy - self.ay[flat]
+        moved_by = np.sqrt(dx * dx + dy * dy)
+        two = np.take(self.near, flat, axis=1)  # (2, N)
+        ex, ey = self.dst_x[two] - qx, self.dst_y[two] - qy
+        f = np.sqrt(ex * ex + ey * ey)
+        dist = f.min(axis=0)
+        ok = np.minimum(f.max(axis=0), self.third[flat] - moved_by) - dist > MARGIN
+        idx: Intp = np.where(f[1] < f[0], two[1], two[0])
         return idx, dist, ok
 
-    def _candidates(self, flat: Intp, todo: Intp, q: F64, idx: Intp, dist: F64) -> Intp:
+    def _candidates(self, flat: Intp, todo: Intp, qx: F64, qy: F64, idx: Intp, dist: F64
+                    ) -> Intp:
         """(2) for the points ``todo``, which become their anchors where it answers; the
         rest."""
-        f, p = flat[todo], q[todo]
+        f, px, py = flat[todo], qx[todo], qy[todo]
         cand = np.take(self.cand, f, axis=1)  # (K, n)
-        dx, dy = self.dst_x[cand] - p[:, 0], self.dst_y[cand] - p[:, 1]
+        dx, dy = self.dst_x[cand] - px, self.dst_y[cand] - py
         s = dx * dx + dy * dy
         best = np.sqrt(s.min(axis=0))
         close = s <= (best + MARGIN) ** 2  # the nearest, and any other within MARGIN of it
-        o = p - self.origin[f]
-        kth = self.kth[f] - np.sqrt(o[:, 0] * o[:, 0] + o[:, 1] * o[:, 1])  # none but the K
+        ox, oy = px - self.ox[f], py - self.oy[f]
+        kth = self.kth[f] - np.sqrt(ox * ox + oy * oy)  # no scan point but the K is nearer
         ok = (_count(close) == 1) & (kth - best > MARGIN)
-        first = (cand * close).sum(axis=0)  # the one close candidate where ok
+        first = np.where(close, cand, -1).max(axis=0)  # the one close candidate where ok
         # the anchor's second: the next nearest candidate (where that is not unique, the
         # first twice, which (1) never certifies); the bound: the next after it, or the K-th
         rest = np.where(close, np.inf, s)
@@ -175,26 +170,28 @@ class Nearest:
         unique = _count(at) == 1
         third = np.sqrt(np.where(unique, np.where(at, np.inf, rest).min(axis=0), second))
         g = f[ok]
-        self.anchor[g] = p[ok]
+        self.ax[g], self.ay[g] = px[ok], py[ok]
         self.near[0, g] = first[ok]
-        self.near[1, g] = np.where(unique, (cand * at).sum(axis=0), first)[ok]
+        self.near[1, g] = np.where(unique, np.where(at, cand, -1).max(axis=0), first)[ok]
         self.third[g] = np.minimum(third, kth)[ok]
         hit = todo[ok]
         idx[hit], dist[hit] = first[ok], best[ok]
         out: Intp = todo[~ok]
         return out
 
-    def _look_up(self, f: Intp, pts: F64, where: Intp, idx: Intp, dist: F64) -> None:
-        """(3) and (4) for the points ``pts`` (flat indices ``f``), written into ``idx``,
-        ``dist`` at ``where``."""
+    def _look_up(self, f: Intp, px: F64, py: F64, where: Intp, idx: Intp, dist: F64
+                 ) -> None:
+        """(3) and (4) for the points (``px``, ``py``) (flat indices ``f``), written into
+        ``idx``, ``dist`` at ``where``."""
+        pts = np.stack([px, py], axis=1)
         dk, ik = self.tree.query(pts, k=self.k)
-        self.anchor[f], self.origin[f] = pts, pts
+        self.ax[f], self.ay[f], self.ox[f], self.oy[f] = px, py, px, py
         self.near[:, f], self.third[f] = ik[:, :2].T, dk[:, 2]
         self.cand[:, f], self.kth[f] = ik.T, dk[:, -1]
         idx[where], dist[where] = ik[:, 0], dk[:, 0]
         tie = ~(dk[:, 1] - dk[:, 0] > MARGIN)
         if tie.any():
-            d1, i1 = self.tree.query(pts[tie])
+            d1, i1 = self.tree.query(np.compress(tie, pts, axis=0))
             idx[where[tie]], dist[where[tie]] = i1, d1
 
 
@@ -312,14 +309,14 @@ def _steps(src: F64, dst: F64, table: _Table, todo: list[tuple[int, Pose, bool]]
         close = table.d2[rows] <= (2.0 * inlier_m) ** 2
         n = np.add.reduce(close, axis=1, dtype=np.intp).tolist()
         close &= (np.array(n) >= 3)[:, None]  # fewer than 3 pairs: no step
-        i, j = np.nonzero(close)
-        sel.append(j)
-        pair.append(table.idx[rows][i, j])
+        sel.append(np.nonzero(close)[1])  # row by row, in index order
+        pair.append(table.idx[rows][close])
         fitted += [r for r, c in zip(refine, n, strict=True) if c >= 3]
         counts += [c for c in n if c >= 3]
     out: list[tuple[Pose, bool] | None] = [None] * len(todo)
     if fitted:
-        fits = fit_many(src[np.concatenate(sel)], dst[np.concatenate(pair)], counts)
+        fits = fit_many(np.take(src, np.concatenate(sel), axis=0),
+                        np.take(dst, np.concatenate(pair), axis=0), counts)
         for r, new in zip(fitted, fits, strict=True):
             pose = todo[r][1]
             step = math.hypot(new[0] - pose[0], new[1] - pose[1]) + abs(wrap(new[2] - pose[2]))

@@ -235,10 +235,12 @@ class _Table:
 
 def icp_from(src: F64, dst: F64, starts: list[Pose], iterations: int, trim: float,
              inlier_m: float) -> list[tuple[float, Pose]]:
-    """(inlier share, pose) of trimmed ICP of ``src`` onto ``dst`` from each of ``starts``,
-    in their order: per start, up to ``iterations`` steps on the closest ``trim`` share of
-    pairs, then up to ``iterations`` on every pair within 2 ``inlier_m``; each phase ends
-    early once a step moves the pose less than 1e-4; the share of ``src`` points within
+    """(inlier share, pose) of ICP of ``src`` onto ``dst`` from each of ``starts``, in their
+    order. Per start: up to ``iterations`` steps on the closest ``trim`` share of pairs
+    (trimmed: robust while far off), then up to ``iterations`` on every pair within 2
+    ``inlier_m`` (refined: trimming alone can settle where the dropped share is the part that
+    does not fit); a phase ends early once a step moves the pose less than 1e-4 (m + rad), a
+    refinement with fewer than 3 pairs where it is. The share: of ``src`` points within
     ``inlier_m`` of a ``dst`` point at the final pose."""
     near = Nearest(dst, len(src), len(starts))
     keep = max(3, round(trim * len(src)))

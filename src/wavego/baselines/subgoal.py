@@ -41,7 +41,7 @@ class RouteSubgoalPredictor:
         node = context.task_state.next_node
         if node is None or node.index >= len(self.images):
             return context.goal_image
-        image = self.images[node.index]
+        image: U8 = self.images[node.index]
         if image.shape != context.goal_image.shape:
             raise ShapeError("route node image", image.shape,
                              f"must match the goal image {context.goal_image.shape}")

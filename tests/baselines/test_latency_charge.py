@@ -81,13 +81,15 @@ def test_the_runner_charges_the_shipped_benchmark(tmp_path: Path,
 
     from wavego.assembly.build import _baseline_predictor
     from wavego.assembly.config import RunConfig
+    from wavego.sim.episodes import make_suite
 
     folder = Path(shutil.copytree(tiny_ckpts["nwm_cem"], tmp_path / "nwm_cem"))
+    episode = make_suite("id", 1, 0)[0]  # the image setting: no teach run needed
     with pytest.warns(UserWarning, match=LATENCY_FILE):
         measured = _baseline_predictor(RunConfig(predictor="nwm_cem", checkpoint=str(folder),
-                                             goal_head=None))
+                                                 goal_head=None, setting="image"), episode)
     assert type(measured).__name__ == "MeasuredPredictor"
     _charge(0.25).write(folder)
     charged = _baseline_predictor(RunConfig(predictor="nwm_cem", checkpoint=str(folder),
-                                        goal_head=None))
+                                            goal_head=None, setting="image"), episode)
     assert isinstance(charged, ChargedPredictor) and charged.charge.seconds == 0.25

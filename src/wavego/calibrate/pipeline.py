@@ -105,6 +105,10 @@ ECE_GOAL, AUC_GOAL = 0.05, 0.70  # issue 16: per suite, at every k of KS
 NULL_SEED = 0  # the outcome draws of `ece_null` in the report
 
 
+def _verdict(missed: list[int]) -> str:
+    return "meets at every k" if not missed else "misses at k = " + ", ".join(map(str, missed))
+
+
 def _goal_notes(rows: dict[str, tuple[dict[int, Metrics], Metrics]],
                 pairs: dict[str, dict[int, tuple[F64, np.ndarray]]]) -> list[str]:
     """One line per collection: its prefix-level ECE and AUC per k against the goals, and the
@@ -114,13 +118,13 @@ def _goal_notes(rows: dict[str, tuple[dict[int, Metrics], Metrics]],
     for name, (per_k, _) in rows.items():
         rng = np.random.default_rng(NULL_SEED)
         null = [ece_null(pairs[name][k][0], rng) for k in KS]
-        ece_ok = all(per_k[k].ece <= ECE_GOAL for k in KS)
-        auc_ok = all(per_k[k].auc >= AUC_GOAL for k in KS)
+        ece_miss = [k for k in KS if not per_k[k].ece <= ECE_GOAL]
+        auc_miss = [k for k in KS if not per_k[k].auc >= AUC_GOAL]
         out.append(f"{name}: ECE " + " / ".join(f"{per_k[k].ece:.3f}" for k in KS)
-                   + f" ({'meets' if ece_ok else 'misses'} <= {ECE_GOAL} at every k; a "
-                   "perfectly calibrated model: <= " + " / ".join(f"{v:.3f}" for v in null)
-                   + " at 95 %), AUC " + " / ".join(f"{per_k[k].auc:.3f}" for k in KS)
-                   + f" ({'meets' if auc_ok else 'misses'} >= {AUC_GOAL} at every k)")
+                   + f" ({_verdict(ece_miss)} <= {ECE_GOAL}; a perfectly calibrated model: "
+                   "<= " + " / ".join(f"{v:.3f}" for v in null) + " at 95 %), AUC "
+                   + " / ".join(f"{per_k[k].auc:.3f}" for k in KS)
+                   + f" ({_verdict(auc_miss)} >= {AUC_GOAL})")
     return out
 
 

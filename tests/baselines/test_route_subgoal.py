@@ -46,6 +46,15 @@ def node(index: int) -> NodeRef:
     return NodeRef(index=index, dx=1.0, dy=0.0, dyaw=0.0, mode=Mode.WALK, last=False)
 
 
+def chain(p: object) -> list[object]:
+    """A predictor and every predictor it wraps (``inner``), outermost first."""
+    out = []
+    while p is not None:
+        out.append(p)
+        p = getattr(p, "inner", None)
+    return out
+
+
 IMAGES = np.stack([np.full((6, 8, 3), 10 * (i + 1), np.uint8) for i in range(3)])
 
 
@@ -87,19 +96,13 @@ def test_assembly_wraps_nwm_in_the_route_setting_only(setting: Setting,
     config = RunConfig(predictor="nwm_cem", selector="fixed8", goal_head=None,
                        checkpoint=str(tiny_ckpts["nwm_cem"]), setting=setting,
                        route_cache=str(tmp_path / "routes"))
-    chain, p = [], make_predictor(config, None, episode)  # type: ignore[arg-type]
-    while p is not None:
-        chain.append(p)
-        p = getattr(p, "inner", None)
-    wrapped = [q for q in chain if isinstance(q, RouteSubgoalPredictor)]
+    wrapped = [q for q in chain(make_predictor(config, None, episode))  # type: ignore[arg-type]
+               if isinstance(q, RouteSubgoalPredictor)]
     assert len(wrapped) == (1 if setting is Setting.ROUTE else 0)
     if wrapped:  # the teach run's images, the goal image last
         route = RouteCache(config.route_cache).get(episode)
         assert np.array_equal(wrapped[0].images, route.rgb)
     for other in ("action_only", "futurenav"):  # they read the node vector, not an image
         cfg = dataclasses.replace(config, predictor=other, checkpoint=str(tiny_ckpts[other]))
-        q, found = make_predictor(cfg, None, episode), False  # type: ignore[arg-type]
-        while q is not None:
-            found |= isinstance(q, RouteSubgoalPredictor)
-            q = getattr(q, "inner", None)
-        assert not found
+        assert not any(isinstance(q, RouteSubgoalPredictor)
+                       for q in chain(make_predictor(cfg, None, episode)))  # type: ignore[arg-type]

@@ -101,7 +101,7 @@ def fit_all(train: Dataset, calib: Dataset, l2: float = 1.0) -> Fitted:
     rows_c, y_c, off_c = person_period(fit_part.x, fit_part.fail_j, fit_part.n_obs)
     a_s, b_s = fit_platt(_row_logits(raw, rows_c, off_c), y_c)
     a_p, b_p = fit_prefix_platt(z, fit_part.fail_j, fit_part.n_obs, KS)
-    a_d, b_d, d = fit_banded_prefix_platt(z, fit_part.fail_j, fit_part.n_obs, KS)
+    a_d, b_d, d = fit_banded_prefix_platt(z, fit_part.fail_j, fit_part.n_obs, KS, (a_p, b_p))
     return Fitted(raw, raw.with_calibration(a_s, b_s), raw.with_calibration(a_p, b_p),
                   raw.with_calibration(a_d, b_d, d), fit_part, held)
 

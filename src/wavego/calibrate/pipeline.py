@@ -150,11 +150,17 @@ def calibrate(cfg: CalibrateConfig, progress: bool = True) -> Path:
     test_rows = {f"{SHIPPED} / {t.name}": evaluate(shipped, t) for t in tests}
     out = cfg.out
     out.mkdir(parents=True, exist_ok=True)
+    # the shipped model's (R_t(k), outcome) pairs, for the reliability plots and the goal lines
+    held_name = f"{SHIPPED} / calib-held"
+    shipped_pairs = {n: {k: prefix_pairs(shipped, d, k) for k in KS} for n, d in
+                     {held_name: held, **{f"{SHIPPED} / {t.name}": t for t in tests}}.items()}
     figures = []
     for k in KS:
         name = f"reliability_k{k}.png"
-        curves = {n: prefix_pairs(m, held, k) for n, m in variants.items()}
-        curves.update({f"{SHIPPED} / {t.name}": prefix_pairs(shipped, t, k) for t in tests})
+        curves = {n: shipped_pairs[held_name][k] if n == SHIPPED else prefix_pairs(m, held, k)
+                  for n, m in variants.items()}
+        curves.update({f"{SHIPPED} / {t.name}": shipped_pairs[f"{SHIPPED} / {t.name}"][k]
+                       for t in tests})
         plot_reliability(out / name, curves, f"R_t({k}) vs failure within {k} "
                          f"(calib-held{' + tests' if tests else ''})")
         figures.append(name)
@@ -212,10 +218,7 @@ def calibrate(cfg: CalibrateConfig, progress: bool = True) -> Path:
     worst = max(calib_rows[f"{SHIPPED} / calib-held"][0][k].ece for k in KS)
     notes.append(f"largest held-out prefix-level ECE over k ∈ {KS}: {worst:.3f} "
                  f"({'meets' if worst <= 0.05 else 'misses'} the 0.05 target)")
-    goal_rows = {f"{SHIPPED} / calib-held": calib_rows[f"{SHIPPED} / calib-held"], **test_rows}
-    goal_data = {f"{SHIPPED} / calib-held": held, **{f"{SHIPPED} / {t.name}": t for t in tests}}
-    notes += _goal_notes(goal_rows, {n: {k: prefix_pairs(shipped, d, k) for k in KS}
-                                     for n, d in goal_data.items()})
+    notes += _goal_notes({held_name: calib_rows[held_name], **test_rows}, shipped_pairs)
     rep = Report(list(cfg.commands), predictor_id, failure,
                  {d.name: _summary(d) for d in (train, calib, *tests)},
                  calib_rows, test_rows, figures, budgets, rates, rows, chosen,

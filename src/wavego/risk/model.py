@@ -227,10 +227,12 @@ def band_offsets(shifts: F64, ks: tuple[int, ...], horizon: int = HORIZON) -> F6
 
 
 def fit_banded_prefix_platt(z: F64, fail_j: np.ndarray, n_obs: np.ndarray,
-                            ks: tuple[int, ...]) -> tuple[float, float, F64]:
+                            ks: tuple[int, ...], start: tuple[float, float] | None = None
+                            ) -> tuple[float, float, F64]:
     """Prefix-level calibration with a shift per band of offsets: (a, b, d (H,)) minimising
-    the log loss of R_t(k) over k ∈ ``ks`` (`band_offsets`), started at the plain fit."""
-    a0, b0 = fit_prefix_platt(z, fail_j, n_obs, ks)
+    the log loss of R_t(k) over k ∈ ``ks`` (`band_offsets`), started at the plain fit
+    (``start``: its (a, b) when already fitted, else `fit_prefix_platt` here)."""
+    a0, b0 = start if start is not None else fit_prefix_platt(z, fail_j, n_obs, ks)
     h = z.shape[1]
 
     def loss(p: F64) -> float:

@@ -60,3 +60,24 @@ def test_one_pool_refuses_two_runs_its_rows_could_not_tell_apart(tmp_path: Path)
         run_prepared(runs)
     assert info.value.field == "runs" and info.value.value == ("wavego", "id")
     run_prepared(runs[:1])  # one of them alone is fine (nothing to run)
+
+
+def test_the_header_names_the_commit_the_run_started_from() -> None:
+    from wavego.eval import reproduce as rp
+    from wavego.eval.report import Results
+
+    res = Results(rows={}, not_run={}, settling=[], cancellation=[], cancellation_summary=[],
+                  long_episode=None, calibration=None,
+                  sizes={"episodes": 1, "probes": 1, "goals": 1, "image_episodes": 0},
+                  n_boot=10, timing={"total_s": 1.0})
+    now = rp.git_commit()
+    same = rp._header(res, True, 2, "process", "wavego reproduce --quick", now)
+    if now["commit"] is None:
+        assert "Not run from a git checkout" in same
+        return
+    assert f"Commit {now['commit']} at the start of the run" in same
+    assert "at its end" not in same  # nothing changed while it ran
+    before = {"commit": "0" * 40, "dirty": False}
+    moved = rp._header(res, True, 2, "process", "wavego reproduce --quick", before)
+    assert f"Commit {'0' * 40} at the start of the run, working tree clean" in moved
+    assert f"(at its end: commit {now['commit']}" in moved

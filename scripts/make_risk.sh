@@ -3,15 +3,20 @@
 # current predictor checkpoint: on-policy risk-label collections of train, calib and the three
 # test suites, then `wavego calibrate` with its closed-loop δ / θ sweeps on calib episodes.
 # Run from the repository root with the venv active. WORKERS=2 (default) uses both cores;
-# about 15 minutes on 2 idle cores. Collections live under data/risk/<predictor hash>/, so
-# re-running after a crash resumes them, and a retrained predictor gets fresh folders.
+# about 15 minutes on 2 idle cores. Collections live under
+# data/risk/<predictor hash>-cues<cue-list hash>/, so
+# re-running after a crash resumes them, and a retrained predictor (or a changed cue list) gets
+# fresh folders.
 set -euo pipefail
 export OMP_NUM_THREADS=1
 W=${WORKERS:-2}
 CKPT=${CHECKPOINT:-checkpoints/predictor}
 OUT=${OUT:-checkpoints/risk}
 ID=$(sha256sum "$CKPT/manifest.json" | cut -c1-12)
-D=data/risk/$ID
+# the cue list is part of a collection: another list gets its own folders
+CUES=$(python -c 'import hashlib; from wavego.risk.cues import SCALAR_CUES as C, STEP_CUES as S
+print(hashlib.sha256(repr((S, C)).encode()).hexdigest()[:8])')
+D=data/risk/$ID-cues$CUES
 wavego risk collect --split train --episodes 100 --workers "$W" --checkpoint "$CKPT" --out "$D/train" --no-progress
 wavego risk collect --split calib --episodes 60 --workers "$W" --checkpoint "$CKPT" --out "$D/calib" --no-progress
 for s in id scene_ood dynamic_ood; do

@@ -11,6 +11,7 @@ from risk_helpers import synthetic_hazard
 from wavego.errors import ShapeError
 from wavego.executor.risk import prefix_risk
 from wavego.risk.calibration import KS, cumulative_risk, ece, ece_null, prefix_metrics
+from wavego.risk.cues import SCALAR_CUES, STEP_CUES
 from wavego.risk.model import (
     HazardModel,
     band_offsets,
@@ -141,9 +142,9 @@ def test_person_period_stops_after_the_first_failure_and_at_censoring() -> None:
 
 def test_design_has_one_column_per_feature_and_is_finite() -> None:
     rng = np.random.default_rng(3)
-    step = rng.normal(size=(4, HORIZON, 6))
+    step = rng.normal(size=(4, HORIZON, len(STEP_CUES)))
     step[..., 0] = np.abs(step[..., 0])
-    scalar = np.abs(rng.normal(size=(4, 6)))
+    scalar = np.abs(rng.normal(size=(4, len(SCALAR_CUES))))
     from wavego.risk.model import FEATURES
 
     x = design(step, scalar)

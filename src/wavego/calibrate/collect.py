@@ -41,6 +41,7 @@ from wavego.predictor.shards import (
     sha256_bytes,
     write_json_atomic,
 )
+from wavego.risk.cues import SCALAR_CUES, STEP_CUES
 from wavego.risk.labels import CAUSES
 from wavego.sim.episodes import SUITES, make_suite
 
@@ -75,7 +76,9 @@ class RiskCollectConfig(ShardPlan):
                 "seed": self.seed, "episodes_per_shard": self.episodes_per_shard,
                 "checkpoint": r.checkpoint, "predictor_id": _predictor_id(r.checkpoint),
                 "goal_head": r.goal_head, "env_seed": r.env_seed, "setting": r.setting.value,
-                "failure": r.failure.to_dict(), "cues": r.cues.__dict__}
+                "failure": r.failure.to_dict(), "cues": r.cues.__dict__,
+                # a collection of another cue list cannot be resumed or fitted by this code
+                "step_cues": list(STEP_CUES), "scalar_cues": list(SCALAR_CUES)}
 
     def digest(self) -> str:
         return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()
@@ -144,7 +147,7 @@ def _prepare(out: Path, config: RiskCollectConfig) -> tuple[list[dict[str, Any]]
         index = read_json(out / INDEX)
         if not isinstance(index, dict) or index.get("config_sha256") != config.digest():
             raise ConfigError("out", str(out), "holds a risk collection with another config "
-                              "(predictor, split, thresholds...); use a new folder")
+                              "(predictor, split, thresholds, cue list...); use a new folder")
         for e in index.get("shards", []):
             path = out / str(e.get("file"))
             if path.is_file() and sha256_file(path) == e.get("sha256") and (
@@ -219,6 +222,12 @@ def load_collection(folder: Path) -> dict[str, np.ndarray]:
         raise ShardError(f"{folder}: the collection holds no finished shard yet")
     parts = [read_shard(folder / str(e["file"]), str(e["sha256"])) for e in shards]
     out = {k: np.concatenate([p[f"rec.{k}"] for p in parts]) for k in (*REC_KEYS, "episode")}
+    cues = (out["step"].shape[-1], out["scalar"].shape[-1])
+    if cues != (len(STEP_CUES), len(SCALAR_CUES)):
+        raise ShardError(f"{folder}: collected with {cues[0]} step and {cues[1]} scalar cues; "
+                         f"this code computes {len(STEP_CUES)} and {len(SCALAR_CUES)} "
+                         f"({', '.join(STEP_CUES)}; {', '.join(SCALAR_CUES)}): re-collect "
+                         "into a new folder")
     for k in EP_KEYS[:-1]:
         out[f"ep_{k}"] = np.concatenate([p[f"ep.{k}"] for p in parts])
     return out

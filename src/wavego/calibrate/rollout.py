@@ -21,7 +21,7 @@ from wavego.risk.labels import FailureConfig, GoalCost, Timeline, prefix_outcome
 from wavego.sim.env import ImageNavEnv
 from wavego.sim.episodes import EpisodeSpec
 from wavego.sim.plant import SimPlant
-from wavego.types import F64, HORIZON, CommandKind, Observation, Prediction, Subgoal
+from wavego.types import F64, HORIZON, CommandKind, Observation, Prediction, Subgoal, TaskState
 
 
 class _NullAudit:
@@ -39,7 +39,14 @@ class RecordingRisk:
         self.calls: list[tuple[int, float, Cues]] = []
 
     def step_risk(self, observation: Observation, prediction: Prediction) -> F64:
-        self.calls.append((self.tick, observation.t, self.tracker(observation, prediction)))
+        return self.step_risk_for(observation, prediction, None)
+
+    def step_risk_for(self, observation: Observation, prediction: Prediction,
+                      task_state: TaskState | None) -> F64:
+        """`TaskAwareRisk`: the cues with c_t's next node, as the deployed estimator gets."""
+        node = task_state.next_node if task_state is not None else None
+        self.calls.append((self.tick, observation.t,
+                           self.tracker(observation, prediction, node)))
         return np.zeros(prediction.horizon)
 
 

@@ -86,6 +86,16 @@ class RiskEstimator(Protocol):
     def step_risk(self, observation: Observation, prediction: Prediction) -> F64: ...
 
 
+@runtime_checkable
+class TaskAwareRisk(Protocol):
+    """A `RiskEstimator` that also reads c_t (eq:step-risk's cues known at t include the task
+    state): the runtime calls ``step_risk_for`` with the task state it holds instead of
+    ``step_risk`` (`wavego.executor.risk.call_step_risk`)."""
+
+    def step_risk_for(self, observation: Observation, prediction: Prediction,
+                      task_state: TaskState) -> F64: ...
+
+
 class Reasoner(Protocol):
     """c_t from evidence (eq:semantic-state). May return a `TaskState` or an untrusted
     mapping; the runtime parses it and keeps the last valid state when it is malformed."""

@@ -19,13 +19,25 @@ from typing import Any
 import numpy as np
 
 from wavego.errors import InvalidValue
-from wavego.types import F64, HORIZON, Observation, Prediction
+from wavego.executor.protocols import RiskEstimator, TaskAwareRisk
+from wavego.types import F64, HORIZON, Observation, Prediction, TaskState
 
 
 def prefix_risk(step_risk: F64) -> F64:
     """R_t(k) = 1 − Π_{j≤k}(1 − r̂_{t+j}) for every k = 1..H (index k−1)."""
     out: F64 = 1.0 - np.cumprod(1.0 - step_risk, dtype=np.float64)
     return out
+
+
+def call_step_risk(estimator: RiskEstimator, observation: Observation, prediction: Prediction,
+                   task_state: TaskState) -> F64 | InvalidValue:
+    """The estimator's r̂ checked (`check_step_risk`): ``step_risk_for`` with c_t where it
+    takes it (`TaskAwareRisk`), else ``step_risk``. Exceptions propagate to the caller."""
+    if isinstance(estimator, TaskAwareRisk):
+        raw = estimator.step_risk_for(observation, prediction, task_state)
+    else:
+        raw = estimator.step_risk(observation, prediction)
+    return check_step_risk(raw, prediction.horizon)
 
 
 def check_step_risk(raw: Any, horizon: int = HORIZON) -> F64 | InvalidValue:

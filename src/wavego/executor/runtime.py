@@ -44,7 +44,7 @@ from wavego.executor.protocols import (
 )
 from wavego.executor.records import RecordSpec as _RecordSpec
 from wavego.executor.records import build_record
-from wavego.executor.risk import check_step_risk
+from wavego.executor.risk import call_step_risk
 from wavego.executor.selectors import PrefixSelector, Selection
 from wavego.executor.task import NOT_DUE, TaskTracker
 from wavego.executor.validation import PredictorFailure, validate_prediction
@@ -579,7 +579,7 @@ class Runtime:
                                          note="buffered rollout discarded"))
             return
         try:
-            risk = check_step_risk(self._risk.step_risk(obs, pred), pred.horizon)
+            risk = call_step_risk(self._risk, obs, pred, self._tasks.state)
         except Exception as err:  # a broken risk model fails closed like a broken predictor
             risk = InvalidValue("step_risk", repr(err)[:120], "risk estimator raised")
         if isinstance(risk, InvalidValue):

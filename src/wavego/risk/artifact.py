@@ -24,7 +24,7 @@ from wavego.errors import InvalidValue
 from wavego.risk.cues import SCALAR_CUES, STEP_CUES, CueConfig, CueTracker
 from wavego.risk.labels import FailureConfig
 from wavego.risk.model import FEATURES, HazardModel, design
-from wavego.types import F64, HORIZON, Observation, Prediction
+from wavego.types import F64, HORIZON, Observation, Prediction, TaskState
 
 FORMAT = "wavego-risk/1"
 MODEL_FILE, MANIFEST = "risk.json", "manifest.json"
@@ -43,6 +43,21 @@ class RiskArtifact:
     predictor_id: str  # sha256 of the predictor checkpoint's manifest.json
     thresholds: dict[str, float]  # delta, entropy_threshold, uncertainty_threshold
     info: dict[str, Any] = field(default_factory=dict)  # report figures, provenance
+    # the features the model was fitted on, in `FEATURES` order: all of them for a fit made
+    # by this code, the earlier list for an artifact made before cues were added
+    features: tuple[str, ...] = FEATURES
+
+    def __post_init__(self) -> None:
+        if list(self.features) != [f for f in FEATURES if f in self.features] or (
+                len(self.features) != self.model.weights.shape[0]):
+            raise RiskArtifactError("features", list(self.features),
+                                    f"must be {self.model.weights.shape[0]} names of "
+                                    f"{list(FEATURES)}, in that order")
+
+    @property
+    def columns(self) -> list[int]:
+        """The columns of `design`'s output the model reads."""
+        return [FEATURES.index(f) for f in self.features]
 
 
 def save_risk_artifact(folder: str | Path, art: RiskArtifact) -> Path:
@@ -50,7 +65,7 @@ def save_risk_artifact(folder: str | Path, art: RiskArtifact) -> Path:
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     m = art.model
-    body = {"format": FORMAT, "features": list(FEATURES), "step_cues": list(STEP_CUES),
+    body = {"format": FORMAT, "features": list(art.features), "step_cues": list(STEP_CUES),
             "scalar_cues": list(SCALAR_CUES), "horizon": HORIZON,
             "model": {"base": m.base.tolist(), "weights": m.weights.tolist(),
                       "mean": m.mean.tolist(), "std": m.std.tolist(),
@@ -103,14 +118,23 @@ def load_risk_artifact(folder: str | Path) -> RiskArtifact:
     if not isinstance(body, dict) or body.get("format") != FORMAT:
         raise RiskArtifactError("format", body.get("format") if isinstance(body, dict) else
                                 type(body).__name__, f"must be {FORMAT}")
-    for name, want in (("features", list(FEATURES)), ("step_cues", list(STEP_CUES)),
-                       ("scalar_cues", list(SCALAR_CUES)), ("horizon", HORIZON)):
-        if body.get(name) != want:
-            raise RiskArtifactError(name, body.get(name), f"this code expects {want}")
+    if body.get("horizon") != HORIZON:
+        raise RiskArtifactError("horizon", body.get("horizon"), f"this code expects {HORIZON}")
+    # cues and features are only ever appended: an artifact of an earlier list is read on
+    # the columns it names, whose values this code computes as that code did
+    for name, known in (("step_cues", STEP_CUES), ("scalar_cues", SCALAR_CUES)):
+        got = body.get(name)
+        if not isinstance(got, list) or not got or list(known[: len(got)]) != got:
+            raise RiskArtifactError(name, got, f"must be a leading part of {list(known)}")
+    feats = body.get("features")
+    if not isinstance(feats, list) or not feats or (
+            feats != [x for x in FEATURES if x in feats]) or len(set(feats)) != len(feats):
+        raise RiskArtifactError("features", feats, f"must be names of {list(FEATURES)}, in "
+                                "that order")
     mb = body.get("model")
     if not isinstance(mb, dict):
         raise RiskArtifactError("model", mb, "must be an object")
-    f = len(FEATURES)
+    f = len(feats)
     # calib_offsets: the banded calibration's shifts (absent in an artifact of the plain one)
     offsets = _vector(mb, "calib_offsets", HORIZON) if "calib_offsets" in mb else None
     model = HazardModel(_vector(mb, "base", HORIZON), _vector(mb, "weights", f),
@@ -134,7 +158,8 @@ def load_risk_artifact(folder: str | Path) -> RiskArtifact:
     if not isinstance(pid, str) or len(pid) != 64:
         raise RiskArtifactError("predictor_id", pid, "must be a sha256 hex string")
     info = body.get("info", {})
-    return RiskArtifact(model, cues, failure, pid, th, info if isinstance(info, dict) else {})
+    return RiskArtifact(model, cues, failure, pid, th, info if isinstance(info, dict) else {},
+                        tuple(feats))
 
 
 class CalibratedRiskEstimator:
@@ -148,9 +173,19 @@ class CalibratedRiskEstimator:
     def __init__(self, artifact: RiskArtifact) -> None:
         self.artifact = artifact
         self._tracker = CueTracker(artifact.cues)
+        self._columns = artifact.columns
 
     def step_risk(self, observation: Observation, prediction: Prediction) -> F64:
-        cues = self._tracker(observation, prediction)
-        x = design(cues.step[None], cues.scalar[None])[0]  # (H, F)
+        """Without c_t: as in the image-goal setting (no next node)."""
+        return self.step_risk_for(observation, prediction, None)
+
+    def step_risk_for(self, observation: Observation, prediction: Prediction,
+                      task_state: TaskState | None) -> F64:
+        """`TaskAwareRisk`: the runtime's c_t gives the progress cue its next node."""
+        node = task_state.next_node if task_state is not None else None
+        cues = self._tracker(observation, prediction, node)
+        # C order, as `design` returns it: the hazard's matmul then sums in the same order
+        # (a column-gathered array is strided, and its products round differently)
+        x = np.ascontiguousarray(design(cues.step[None], cues.scalar[None])[0][:, self._columns])
         out: F64 = self.artifact.model.hazard(x)
         return out

@@ -1,8 +1,10 @@
-"""The six cues of eq:step-risk plus the offset j, computed only from what is known at t.
+"""The six cues of eq:step-risk, progress toward the next node and the offset j, computed
+only from what is known at t.
 
 Inputs are the observation delivered at the replanning time t, the rollout made from it,
-and — for the dynamic-scene cue — the LiDAR scan kept from the previous replanning time
-(`ScanMemory`, strictly older). Never ground truth, never anything later than t.
+the task state c_t held then (its next node: route-memory setting only), and — for the
+dynamic-scene cue — the LiDAR scan kept from the previous replanning time (`ScanMemory`,
+strictly older). Never ground truth, never anything later than t.
 
 Per offset j (arrays of shape (H,)):
 
@@ -13,6 +15,11 @@ Per offset j (arrays of shape (H,)):
   since the scan's capture included) to the nearest return of the current LiDAR scan
   (negative: the footprint would overlap the return); ``path[j]`` the predicted distance
   travelled;
+* progress toward the route's next node: ``progress[j]``, the predicted displacement after
+  step j projected on the unit vector from the robot to c_t's next node (body frame, m;
+  negative: away from it), and the scalar ``node_known`` (1 when c_t names a next node at a
+  distance, else 0 and ``progress`` is 0) — a plan can travel far and still not bring the
+  robot nearer the goal, which the path length cannot tell;
 * mode status: ``event[j]`` a posture or mode transition is pending at or before step j,
   ``mode_unc[j]`` one minus the predictor's mode confidence (0 when it gives none), and the
   scalar ``mismatch`` (the rollout assumed another mode, or a transition is running);
@@ -31,11 +38,14 @@ import numpy as np
 from wavego.errors import ConfigError
 from wavego.executor.prefix import first_event
 from wavego.robot_spec import DEFAULT_ROBOT, RobotSpec
-from wavego.types import F64, HORIZON, Observation, Prediction
+from wavego.types import F64, HORIZON, NodeRef, Observation, Prediction
 
-STEP_CUES: tuple[str, ...] = ("disagreement", "entropy", "gap", "path", "event", "mode_unc")
+# new cues go at the end: an artifact fitted on the earlier ones still reads its own columns
+STEP_CUES: tuple[str, ...] = ("disagreement", "entropy", "gap", "path", "event", "mode_unc",
+                              "progress")
 SCALAR_CUES: tuple[str, ...] = ("mismatch", "dynamic", "dynamic_known", "lidar_age",
-                                "rgbd_age", "speed")
+                                "rgbd_age", "speed", "node_known")
+NODE_MIN_DISTANCE = 1e-3  # m: a next node nearer than this gives no direction
 
 
 @dataclass(frozen=True)
@@ -165,9 +175,21 @@ def scene_change(obs: Observation, previous: ScanMemory | None, cfg: CueConfig
     return float((d > cfg.dynamic_threshold).mean()), 1.0
 
 
+def node_progress(xs: F64, ys: F64, start: tuple[float, float, float],
+                  node: NodeRef | None) -> tuple[F64, float]:
+    """(progress (S,) of the poses ``xs, ys`` from ``start`` toward ``node``, known)."""
+    if node is None or math.hypot(node.dx, node.dy) < NODE_MIN_DISTANCE:
+        return np.zeros(xs.shape), 0.0
+    d = math.hypot(node.dx, node.dy)
+    out: F64 = ((xs - start[0]) * node.dx + (ys - start[1]) * node.dy) / d
+    return out, 1.0
+
+
 def compute_cues(obs: Observation, pred: Prediction, previous: ScanMemory | None,
-                 cfg: CueConfig = CueConfig(), robot: RobotSpec = DEFAULT_ROBOT) -> Cues:
-    """The cues at replanning time ``obs.t`` (see the module doc)."""
+                 cfg: CueConfig = CueConfig(), robot: RobotSpec = DEFAULT_ROBOT,
+                 node: NodeRef | None = None) -> Cues:
+    """The cues at replanning time ``obs.t`` (see the module doc); ``node``: c_t's next node
+    (None in the image-goal setting)."""
     h = pred.horizon
     p = obs.proprio
     lidar_age = max(obs.t - obs.lidar_stamp, 0.0)
@@ -182,12 +204,13 @@ def compute_cues(obs: Observation, pred: Prediction, previous: ScanMemory | None
     event = np.zeros(h) if event_j is None else (np.arange(h) >= event_j).astype(float)
     conf = pred.extra.get("mode_confidence")
     mode_unc = np.zeros(h) if conf is None else np.clip(1.0 - np.asarray(conf), 0.0, 1.0)
+    progress, known = node_progress(xs, ys, start, node)
     step = np.stack([pred.disagreement, pred.action_entropy, gap, np.cumsum(step_len),
-                     event, mode_unc], axis=1)
+                     event, mode_unc, progress.reshape(h, sub)[:, -1]], axis=1)
     mismatch = float(pred.assumed_mode != obs.mode or p.transition_active)
-    dynamic, known = scene_change(obs, previous, cfg)
-    scalar = np.array([mismatch, dynamic, known, lidar_age, max(obs.t - obs.rgbd_stamp, 0.0),
-                       p.planar_speed])
+    dynamic, dyn_known = scene_change(obs, previous, cfg)
+    scalar = np.array([mismatch, dynamic, dyn_known, lidar_age,
+                       max(obs.t - obs.rgbd_stamp, 0.0), p.planar_speed, known])
     return Cues(step.astype(np.float64), scalar)
 
 
@@ -204,12 +227,13 @@ class CueTracker:
         self._prev: ScanMemory | None = None
         self._last: ScanMemory | None = None
 
-    def __call__(self, obs: Observation, pred: Prediction) -> Cues:
+    def __call__(self, obs: Observation, pred: Prediction,
+                 node: NodeRef | None = None) -> Cues:
         last = self._last
         if last is not None and last.stamp < obs.lidar_stamp:
             self._prev = last
         elif last is not None and last.stamp > obs.lidar_stamp:  # time went back: new run
             self._prev = None
-        cues = compute_cues(obs, pred, self._prev, self.cfg, self.robot)
+        cues = compute_cues(obs, pred, self._prev, self.cfg, self.robot, node)
         self._last = remember(obs)
         return cues

@@ -36,11 +36,16 @@ FEATURES: tuple[str, ...] = (
     "dynamic", "dynamic_known",
     "event", "mismatch", "mode_unc_max",
     "lidar_age", "rgbd_age", "speed", "still_late",
+    # progress toward the next node (route memory); 0 where c_t names none (node_known 0)
+    "progress", "unprogress", "unprogress_late", "node_known",
 )
+PROGRESS_RATE = 0.1  # m/s: planned progress rate below which "unprogress" nears 1
 
 
 def design(step: np.ndarray, scalar: np.ndarray) -> F64:
-    """Cue features (R, H, len(FEATURES)) from step cues (R, H, 6) and scalars (R, 6)."""
+    """Cue features (R, H, len(FEATURES)) from step cues (R, H, len(STEP_CUES)) and scalars
+    (R, len(SCALAR_CUES)). A feature's column never moves: new ones are appended, so a model
+    fitted on an earlier list reads the same values from the first columns."""
     if step.ndim != 3 or step.shape[1:] != (HORIZON, len(STEP_CUES)):
         raise ShapeError("step", step.shape, f"must be (R, {HORIZON}, {len(STEP_CUES)})")
     if scalar.shape != (step.shape[0], len(SCALAR_CUES)):
@@ -71,9 +76,21 @@ def design(step: np.ndarray, scalar: np.ndarray) -> F64:
         *(np.broadcast_to(np.minimum(scalar[:, _C[n]], 1.0)[:, None], (r, h)) for n in
           ("lidar_age", "rgbd_age")),
         np.minimum(speed, 2.0), np.exp(-speed / 0.05) * late,
+        *_progress(step[..., _S["progress"]], scalar[:, _C["node_known"]], j, late),
     ]
     out: F64 = np.stack(cols, axis=-1).astype(np.float64)
     return out
+
+
+def _progress(progress: np.ndarray, known: np.ndarray, j: np.ndarray, late: np.ndarray
+              ) -> list[np.ndarray]:
+    """progress (clipped), unprogress = exp(−rate / PROGRESS_RATE) for the mean planned
+    progress rate toward the node (1 at zero or negative progress), its late part, known:
+    all 0 where no next node is known."""
+    k = np.broadcast_to(known[:, None], progress.shape)
+    rate = np.maximum(progress, 0.0) / (0.1 * j)
+    un = np.exp(-rate / PROGRESS_RATE) * k
+    return [np.clip(progress, -1.0, 3.0) * k, un, un * late, k]
 
 
 def person_period(x: F64, fail_j: np.ndarray, n_obs: np.ndarray) -> tuple[F64, np.ndarray,

@@ -90,7 +90,8 @@ class RiskEstimator(Protocol):
 class TaskAwareRisk(Protocol):
     """A `RiskEstimator` that also reads c_t (eq:step-risk's cues known at t include the task
     state): the runtime calls ``step_risk_for`` with the task state it holds instead of
-    ``step_risk`` (`wavego.executor.risk.call_step_risk`)."""
+    ``step_risk`` (`wavego.executor.risk.call_step_risk`) — so a subclass of such an
+    estimator that overrides only ``step_risk`` is not what the runtime calls."""
 
     def step_risk_for(self, observation: Observation, prediction: Prediction,
                       task_state: TaskState) -> F64: ...

@@ -126,11 +126,9 @@ def load_risk_artifact(folder: str | Path) -> RiskArtifact:
         got = body.get(name)
         if not isinstance(got, list) or not got or list(known[: len(got)]) != got:
             raise RiskArtifactError(name, got, f"must be a leading part of {list(known)}")
-    feats = body.get("features")
-    if not isinstance(feats, list) or not feats or (
-            feats != [x for x in FEATURES if x in feats]) or len(set(feats)) != len(feats):
-        raise RiskArtifactError("features", feats, f"must be names of {list(FEATURES)}, in "
-                                "that order")
+    feats = body.get("features")  # their order and count: `RiskArtifact` checks them
+    if not isinstance(feats, list) or not feats or not all(isinstance(x, str) for x in feats):
+        raise RiskArtifactError("features", feats, f"must be names of {list(FEATURES)}")
     mb = body.get("model")
     if not isinstance(mb, dict):
         raise RiskArtifactError("model", mb, "must be an object")

@@ -169,3 +169,35 @@ def test_one_flat_wall_is_refused_and_an_alternative_start_escapes_a_wrong_estim
     assert register(corner, dense, far) is None
     found = register(corner, dense, far, alternatives=((0.1, 0.1, 0.0),))
     assert found is not None and math.hypot(found.dx, found.dy) < 0.02
+
+
+def test_near_the_goal_a_robot_that_stands_still_is_not_registered_again(
+        world, episode: EpisodeSpec, route: Route) -> None:  # type: ignore[no-untyped-def]
+    """Near the goal a registration is due once the robot has moved `register_goal_every`
+    or turned `register_goal_turn` since the last try, not at every update: standing still
+    would only repeat the same answer (and was most of a deadlocked episode's wall time)."""
+    start = tuple(episode.start)
+    p = route.true_poses[-3]  # 1.05 m before the goal: near it
+    robot_world = (float(p[0]), float(p[1]), float(p[2]))
+    odo = relative(start, robot_world)
+    scan = (_scan(world, robot_world), world.lidar.max_range)
+    tracker = RouteTracker(route)
+    tracker.update(odo, None, scan)  # far try (no fix yet): the first one always runs
+    tracker.update(odo, None, scan)  # now near the goal: its first near try runs
+    tries = tracker.attempts
+    assert tries >= 2
+    for _ in range(3):
+        tracker.update(odo, None, scan)
+    assert tracker.attempts == tries  # unmoved: no new try
+    cfg = tracker.config
+    nudged = (odo[0], odo[1], odo[2] + 0.9 * cfg.register_goal_turn)
+    tracker.update(nudged, None, scan)
+    assert tracker.attempts == tries
+    turned = (odo[0], odo[1], odo[2] + 1.01 * cfg.register_goal_turn)
+    tracker.update(turned, None, scan)
+    assert tracker.attempts > tries
+    tries = tracker.attempts
+    c, s = math.cos(turned[2]), math.sin(turned[2])
+    step = 1.01 * cfg.register_goal_every
+    tracker.update((turned[0] + c * step, turned[1] + s * step, turned[2]), None, scan)
+    assert tracker.attempts > tries

@@ -143,3 +143,7 @@ def test_bad_tracker_config_names_the_field() -> None:
         TrackerConfig(reach=0.0)
     with pytest.raises(ConfigError, match="window"):
         TrackerConfig(window=0)
+    with pytest.raises(ConfigError, match="register_goal_every"):
+        TrackerConfig(register_goal_every=-0.1)
+    with pytest.raises(ConfigError, match="register_goal_turn"):
+        TrackerConfig(register_goal_turn=math.nan)

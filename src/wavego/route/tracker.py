@@ -17,8 +17,9 @@ Registration (`wavego.route.register`) corrects the odometry with what the robot
 next node's depth image is aligned with the live LiDAR scan, and an unambiguous match moves
 the whole route (a rigid correction, route frame → odometry frame) so that node sits where the
 scan says. On the way it runs once per `TrackerConfig.register_every` metres travelled; once
-less than `register_goal` of route is left it registers the goal node at every update (or,
-when the goal's view is refused, a node within `goal_anchor` of route before it), and from
+less than `register_goal` of route is left it registers the goal node at every update on
+which the robot has moved `register_goal_every` or turned `register_goal_turn` since the last
+try (or, when the goal's view is refused, a node within `goal_anchor` of route before it), and from
 the first such match on the fix says ``registered`` — its distance to the goal is then a
 measurement, not dead reckoning (the reasoner stops on it).
 
@@ -75,11 +76,17 @@ class TrackerConfig:
     window: int = 4  # nodes ahead searched per update
     register: RegisterConfig | None = DEFAULT_REGISTER  # None: odometry alone
     register_every: float = 1.0  # m travelled between registrations on the way
-    register_goal: float = 2.0  # m of route left: register the goal node at every update
+    register_goal: float = 2.0  # m of route left: register the goal node ...
+    # ... again once the robot has moved this far (m) or turned this much (rad) since the
+    # last try; a robot that stands still (a deadlock, a wait) would only repeat the same
+    # answer, and over these distances the odometry drifts by millimetres (docs/route.md)
+    register_goal_every: float = 0.15
+    register_goal_turn: float = 0.15
     goal_anchor: float = 1.0  # m of route before the goal whose nodes may stand in for it
 
     def __post_init__(self) -> None:
-        for name in ("reach", "corridor", "register_every", "register_goal", "goal_anchor"):
+        for name in ("reach", "corridor", "register_every", "register_goal",
+                     "register_goal_every", "register_goal_turn", "goal_anchor"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or not (
                     math.isfinite(value) and value > 0):
@@ -145,6 +152,7 @@ class RouteTracker:
         self.matches = 0  # and accepted
         self._views: dict[int, F64] = {}
         self._last_try: Pose | None = None
+        self._last_near = False  # whether the last try was near the goal
 
     def update(self, pose: Pose, rgb: U8 | None = None, scan: Scan | None = None
                ) -> RouteFix:
@@ -171,10 +179,10 @@ class RouteTracker:
         # route's way — the tracker's index behind — still gets the goal measured)
         near_goal = self.fix is not None and min(
             self.fix.remaining, self.fix.goal_distance) <= self.config.register_goal
-        if not near_goal and self._last_try is not None and math.dist(
-                pose[:2], self._last_try[:2]) < self.config.register_every:
+        last = self._last_try
+        if last is not None and not self._due(pose, last, near_goal):
             return
-        self._last_try = pose
+        self._last_try, self._last_near = pose, near_goal
         if near_goal:
             anchors = [j for j in range(r.n - 1, 0, -1)
                        if r.length - float(r.arc[j]) <= self.config.goal_anchor]
@@ -185,6 +193,14 @@ class RouteTracker:
             if self._match(j, pose, points, config):
                 self.registered = self.registered or near_goal
                 return
+
+    def _due(self, pose: Pose, last: Pose, near_goal: bool) -> bool:
+        """Whether a registration is due at ``pose``, the last try having been at ``last``."""
+        moved = math.dist(pose[:2], last[:2])
+        if not near_goal:
+            return moved >= self.config.register_every
+        return (not self._last_near or moved >= self.config.register_goal_every
+                or abs(wrap(pose[2] - last[2])) >= self.config.register_goal_turn)
 
     def _match(self, j: int, pose: Pose, points: F64, config: RegisterConfig) -> bool:
         r = self.route

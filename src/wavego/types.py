@@ -55,6 +55,7 @@ class VetoCode(StrEnum):
     RISK_BUDGET = "risk_budget"
     RISK_INVALID = "risk_invalid"
     INVALID_COMMAND = "invalid_command"
+    TASK_STOP = "task_stop"  # a drive while the task state says stop (or done)
     GATE_FRESH = "gate_fresh"
     GATE_STABLE = "gate_stable"
     GATE_CLEAR = "gate_clear"

@@ -141,3 +141,46 @@ def test_risk_after_a_mode_event_does_not_count_against_longer_k() -> None:
     sel = RiskBudgetK(0.1).select(p, r, validity)
     assert sel.k == 16
     assert sel.per_k[-1].prefix_risk == pytest.approx(1 - 0.99**3)
+
+
+@pytest.mark.parametrize("subgoal", ["stop", "done"])
+def test_a_drive_while_the_task_says_stop_is_not_a_valid_command(subgoal: str) -> None:
+    """G_t(k) checks command validity against the task state too: when c_t's next subgoal
+    is to stop (or the task is done) a rollout that drives is invalid at every k (K_t = 0:
+    the robot holds, `task_stop`), one that holds still is valid; while approaching, the
+    same driving rollout is valid (the reference predictor holds still on stop; a learned
+    one that creeps on at 0.1 m/s never lets the reasoner see the robot stopped)."""
+    from pointbot import PointBot
+
+    from wavego.executor import FreshnessConfig, prefix_validity
+    from wavego.robot_spec import DEFAULT_ROBOT
+    from wavego.types import Subgoal, TaskState
+
+    bot = PointBot()
+    obs = bot.observe()
+    chain = (Subgoal.EXPLORE, Subgoal.APPROACH, Subgoal.STOP, Subgoal.DONE)
+
+    def rollout(u: Subgoal, action: np.ndarray) -> Prediction:
+        task = TaskState(0.9, 3.0, u, 0.9, chain)
+        ctx = PredictionContext(obs, goal_image(), None, task, Mode.WALK)
+        raw = ConstPredictor().predict(ctx)
+        assert isinstance(raw, dict)
+        raw["action"] = action
+        out = validate_prediction(raw, ctx, 1)
+        assert isinstance(out, Prediction)
+        return out
+
+    creep = np.zeros((16, 3), np.float32)
+    creep[:, 0] = 0.1
+    h = obs.proprio.body_height
+    stop = prefix_validity(rollout(Subgoal(subgoal), creep), obs, DEFAULT_ROBOT, h, CANDS,
+                           FreshnessConfig(), 0.02)
+    assert [(v.valid, v.veto) for v in stop] == [(False, VetoCode.TASK_STOP)] * 3
+    held = prefix_validity(rollout(Subgoal(subgoal), np.zeros((16, 3), np.float32)), obs,
+                           DEFAULT_ROBOT, h, CANDS, FreshnessConfig(), 0.02)
+    assert all(v.valid for v in held)
+    on = prefix_validity(rollout(Subgoal.APPROACH, creep), obs, DEFAULT_ROBOT, h, CANDS,
+                         FreshnessConfig(), 0.02)
+    assert all(v.valid for v in on)
+    sel = RiskBudgetK(0.1).select(rollout(Subgoal(subgoal), creep), np.full(16, 0.001), stop)
+    assert sel.k == 0 and sel.veto is VetoCode.TASK_STOP

@@ -12,7 +12,18 @@ from dataclasses import dataclass
 
 from wavego.executor.config import FreshnessConfig
 from wavego.robot_spec import Mode, RobotSpec
-from wavego.types import ZERO_DRIVE, CommandKind, Drive, Observation, Prediction, VetoCode
+from wavego.types import (
+    ZERO_DRIVE,
+    CommandKind,
+    Drive,
+    Observation,
+    Prediction,
+    Subgoal,
+    VetoCode,
+)
+
+# c_t's next subgoals under which the robot holds still: a drive contradicts the task state
+HOLD_SUBGOALS = frozenset({Subgoal.STOP, Subgoal.DONE})
 
 
 @dataclass(frozen=True)
@@ -105,7 +116,9 @@ def prefix_validity(
     """G_t(k) for every candidate k: command validity, mode preconditions, freshness.
 
     Command validity: every drive step before the first event and within k is finite,
-    zero on masked channels and inside the current mode's limits. Mode preconditions: the
+    zero on masked channels and inside the current mode's limits, and zero when the task
+    state the rollout assumed says stop or done (`HOLD_SUBGOALS`, veto ``task_stop``: the
+    robot holds until the reasoner sees it stopped). Mode preconditions: the
     rollout assumed the mode the robot is in and no transition is running. Posture and mode
     events are judged at dispatch by the five-factor gate, not here.
     """
@@ -117,15 +130,19 @@ def prefix_validity(
     limits = robot.limits[mode]
     event = first_event(pred, mode, height, tol)
     n_drive = pred.horizon if event is None else event
-    first_bad = n_drive
+    hold = pred.assumed_task.subgoal in HOLD_SUBGOALS
+    first_bad, why = n_drive, VetoCode.OK
     for j in range(n_drive):
-        a = pred.action[j]
-        if not limits.admits((float(a[0]), float(a[1]), float(a[2]))):
-            first_bad = j
+        drive = (float(pred.action[j, 0]), float(pred.action[j, 1]), float(pred.action[j, 2]))
+        if not limits.admits(drive):
+            first_bad, why = j, VetoCode.INVALID_COMMAND
+            break
+        if hold and drive != ZERO_DRIVE:
+            first_bad, why = j, VetoCode.TASK_STOP
             break
     out = []
     for k in candidates:
         ok = first_bad >= min(k, n_drive)
         length = k if event is None else min(k, event + 1)
-        out.append(Validity(k, ok, VetoCode.OK if ok else VetoCode.INVALID_COMMAND, length))
+        out.append(Validity(k, ok, VetoCode.OK if ok else why, length))
     return tuple(out)

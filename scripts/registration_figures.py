@@ -2,6 +2,7 @@
 
     python scripts/registration_figures.py --static 20      # poses near the goal, no driving
     python scripts/registration_figures.py --closed-loop 20 # the reference predictor drives
+    python scripts/registration_figures.py --starts 20      # WAVE-Go's own problems, replayed
 
 ``--static N``: for each of the first N id episodes, six robot poses drawn 0-1.5 m from the
 goal at any heading (skipping poses with an obstacle within 0.25 m), the goal node's view
@@ -13,6 +14,13 @@ executor (risk selector, route setting); at every reasoner update the tracker's 
 is compared with the true goal (privileged, for this measurement only); prints in how many
 episodes the goal was registered by the time the robot first came within 0.45 m, and the
 registered estimate's error from then on.
+
+``--starts N``: the first N calib episodes run with WAVE-Go (learned predictor, route
+setting); every registration problem the tracker meets (node view, scan, estimate, its
+alternatives) is kept with the node's true pose in the robot's frame (privileged), then
+solved again with the alternatives searched from a grid of starts and from their own pose
+alone (`RegisterConfig.alternative_grid`); prints for each: accepted, wrong (> 0.15 m), the
+error quantiles and the time.
 """
 
 from __future__ import annotations
@@ -108,18 +116,73 @@ def closed_loop(n: int) -> None:
           f"error there median {np.median(e):.3f} m, max {np.max(e):.3f} m")
 
 
+def starts(n: int) -> None:
+    import dataclasses
+    import time
+
+    import wavego.route.tracker as tracker_mod
+    import wavego.sim.world as world_mod
+    from wavego.assembly.methods import method_config
+    from wavego.eval.closed_loop import run_episode
+    from wavego.route.register import DEFAULT_REGISTER, register
+    from wavego.sim.episodes import make_suite
+
+    problems: list[tuple[Any, ...]] = []
+    now: dict[str, Any] = {}
+    tick, match = world_mod.World.tick, tracker_mod.RouteTracker._match
+
+    def ticked(self: Any, *a: Any, **k: Any) -> Any:
+        now["world"] = self
+        return tick(self, *a, **k)
+
+    def matched(self: Any, j: int, pose: Any, points: Any, config: Any) -> Any:
+        node = tuple(float(v) for v in self.route.true_poses[j])
+        now["truth"] = tracker_mod.relative(now["world"].pose(), node)
+        return match(self, j, pose, points, config)
+
+    def kept(node: Any, scan: Any, estimate: Any, config: Any = DEFAULT_REGISTER,
+             alternatives: Any = ()) -> Any:
+        problems.append((node, scan, estimate, alternatives, now["truth"]))
+        return register(node, scan, estimate, config, alternatives)
+
+    world_mod.World.tick = ticked  # type: ignore[method-assign]
+    tracker_mod.RouteTracker._match = matched  # type: ignore[method-assign]
+    setattr(tracker_mod, "register", kept)  # noqa: B010 (looked up at call time)
+    config = method_config("wavego")
+    with tempfile.TemporaryDirectory() as tmp:
+        for ep in make_suite("calib", n, 0):
+            run_episode(ep, config, f"{tmp}/{ep.id}")
+    print(f"{len(problems)} registration problems from the first {n} calib episodes "
+          f"(WAVE-Go, route setting)")
+    for grid in (True, False):
+        cfg = dataclasses.replace(DEFAULT_REGISTER, alternative_grid=grid)
+        t0 = time.perf_counter()
+        out = [register(a, b, e, cfg, alt) for a, b, e, alt, _ in problems]
+        dt = time.perf_counter() - t0
+        err = np.array([math.hypot(m.dx - p[4][0], m.dy - p[4][1])
+                        for m, p in zip(out, problems, strict=True) if m is not None])
+        q = np.quantile(err, [0.5, 0.9, 0.99]) if err.size else np.full(3, math.nan)
+        print(f"alternative_grid={grid}: accepted {err.size}, wrong (> 0.15 m) "
+              f"{int((err > 0.15).sum())}, error p50 / p90 / p99 {q[0] * 1e3:.1f} / "
+              f"{q[1] * 1e3:.1f} / {q[2] * 1e3:.1f} mm; {dt:.1f} s "
+              f"({1e3 * dt / max(len(problems), 1):.1f} ms a problem)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--static", type=int, default=0, metavar="N")
     ap.add_argument("--closed-loop", type=int, default=0, metavar="N")
+    ap.add_argument("--starts", type=int, default=0, metavar="N")
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args()
-    if not (args.static or args.closed_loop):
-        ap.error("give --static N and/or --closed-loop N")
+    if not (args.static or args.closed_loop or args.starts):
+        ap.error("give --static N, --closed-loop N and/or --starts N")
     if args.static:
         static(args.static, args.seed)
     if args.closed_loop:
         closed_loop(args.closed_loop)
+    if args.starts:
+        starts(args.starts)
 
 
 if __name__ == "__main__":

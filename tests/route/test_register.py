@@ -118,7 +118,7 @@ def test_too_little_structure_is_refused() -> None:
 
 @pytest.mark.parametrize("field,value", [("band_deg", 0.0), ("trim", 1.5), ("min_points", 0),
                                          ("search_yaw", -0.1), ("ambiguity_share", 1.0),
-                                         ("max_shift", math.nan)])
+                                         ("max_shift", math.nan), ("alternative_grid", 1)])
 def test_config_errors_name_the_field(field: str, value: float) -> None:
     with pytest.raises(ConfigError, match=field):
         RegisterConfig(**{field: value})
@@ -201,3 +201,29 @@ def test_near_the_goal_a_robot_that_stands_still_is_not_registered_again(
     step = 1.01 * cfg.register_goal_every
     tracker.update((turned[0] + c * step, turned[1] + s * step, turned[2]), None, scan)
     assert tracker.attempts > tries
+
+
+def test_an_alternative_seed_is_one_start_unless_its_grid_is_asked_for(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The estimate gets the 3 x 3 grid of starts; each alternative its own pose alone
+    (`alternative_grid` False, the default) or the same grid (True)."""
+    import wavego.route.register as reg_mod
+
+    seen: list[list[tuple[float, float, float]]] = []
+    real = reg_mod.icp_from
+
+    def counting(src, dst, starts, *rest):  # type: ignore[no-untyped-def]
+        seen.append(list(starts))
+        return real(src, dst, starts, *rest)
+
+    monkeypatch.setattr(reg_mod, "icp_from", counting)
+    corner = np.concatenate([_wall(1.0, -1.5, 1.0, 1.5), _wall(-1.0, 1.5, 1.0, 1.5)])
+    dense = np.concatenate([_wall(1.0, -1.5, 1.0, 1.5, 0.01), _wall(-1.0, 1.5, 1.0, 1.5, 0.01)])
+    alt = ((0.1, 0.1, 0.0),)
+    one = register(corner, dense, (0.9, -0.9, 0.0), alternatives=alt)
+    grid = register(corner, dense, (0.9, -0.9, 0.0), RegisterConfig(alternative_grid=True),
+                    alternatives=alt)
+    assert [len(s) for s in seen] == [10, 18]
+    assert seen[0][:9] == seen[1][:9] and seen[0][9] == alt[0] == seen[1][9]
+    assert one is not None and grid is not None
+    assert math.hypot(one.dx, one.dy) < 0.02 and math.hypot(grid.dx, grid.dy) < 0.02

@@ -78,9 +78,12 @@ def _icp(src: np.ndarray, dst: np.ndarray, tree: cKDTree, start: Pose,
 def _starts(estimate: Pose, alternatives: tuple[Pose, ...], config: RegisterConfig
             ) -> list[Pose]:
     g, gy = config.search_xy, config.search_yaw
-    return [(ex + ox, ey + oy, eyaw + dyaw) for ex, ey, eyaw in (estimate, *alternatives)
-            for dyaw in ((0.0,) if gy == 0 else (0.0, -gy, gy))
+    grid = [(ox, oy, dyaw) for dyaw in ((0.0,) if gy == 0 else (0.0, -gy, gy))
             for ox in (0.0, -g, g) for oy in (0.0, -g, g)]
+    one = [(0.0, 0.0, 0.0)]  # an alternative: its own pose alone, unless alternative_grid
+    return [(ex + ox, ey + oy, eyaw + dyaw)
+            for i, (ex, ey, eyaw) in enumerate((estimate, *alternatives))
+            for ox, oy, dyaw in (grid if i == 0 or config.alternative_grid else one)]
 
 
 def _reference_icp(node: np.ndarray, scan: np.ndarray, starts: list[Pose],
@@ -172,7 +175,8 @@ def _case(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, Pose,
         iterations=int(rng.choice([1, 3, 25, 25])), trim=float(rng.choice([0.5, 0.8, 1.0])),
         inlier_m=float(rng.choice([0.03, 0.06, 0.2])), min_points=int(rng.choice([3, 30])),
         search_yaw=float(rng.choice([0.0, 0.0, 0.1])), min_spread=0.01,
-        min_inlier_share=float(rng.choice([0.3, 0.8])))
+        min_inlier_share=float(rng.choice([0.3, 0.8])),
+        alternative_grid=bool(rng.random() < 0.5))
     return node, scan, estimate, alternatives, config
 
 

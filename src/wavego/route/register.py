@@ -51,6 +51,11 @@ class RegisterConfig:
     # rad: starts also at ±search_yaw around the estimate's heading (0: its heading only; 2-D
     # ICP pulls a heading error of 0.1 rad in by itself, and each value triples the cost)
     search_yaw: float = 0.0
+    # the alternatives (`register`'s second seed, the uncorrected odometry) searched from a
+    # grid too (True) or from their own pose alone (False: 10 ICP starts instead of 18; on the
+    # 676 closed-loop problems of 20 calib episodes the same 299 accepted, none off the truth
+    # by more than 0.15 m, the same error quantiles, 0.66x the time; docs/route.md)
+    alternative_grid: bool = False
     max_shift: float = 1.2  # m: a match further than this from the estimate is refused
     ambiguity_m: float = 0.25  # another start this far off fitting nearly as well: refused
     ambiguity_share: float = 0.05  # "nearly as well": inlier share within this
@@ -66,6 +71,8 @@ class RegisterConfig:
         if isinstance(self.search_yaw, bool) or not isinstance(self.search_yaw, int | float) \
                 or not (math.isfinite(self.search_yaw) and self.search_yaw >= 0):
             raise ConfigError("search_yaw", self.search_yaw, "must be a finite number >= 0")
+        if not isinstance(self.alternative_grid, bool):
+            raise ConfigError("alternative_grid", self.alternative_grid, "must be a bool")
         for name in ("min_points", "iterations"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
@@ -145,8 +152,9 @@ def register(node_pts: F64, scan_pts: F64, estimate: Pose,
              alternatives: tuple[Pose, ...] = ()) -> Registration | None:
     """The node's pose in the robot's body frame that aligns ``node_pts`` (its view, its own
     body frame) with ``scan_pts`` (the live scan, the robot's body frame), searched around
-    ``estimate`` (the odometry's answer) and any ``alternatives`` (e.g. the same node without
-    an earlier correction, so one wrong match cannot lock the search in); None when no
+    ``estimate`` (the odometry's answer, a grid of starts around it) and any
+    ``alternatives`` (e.g. the same node without an earlier correction, so one wrong match
+    cannot lock the search in; one start each unless ``alternative_grid``); None when no
     unambiguous match exists. ``max_shift`` is judged from the nearest of the estimates."""
     if len(node_pts) < config.min_points or len(scan_pts) < config.min_points:
         return None
@@ -154,9 +162,11 @@ def register(node_pts: F64, scan_pts: F64, estimate: Pose,
         return None
     g, gy = config.search_xy, config.search_yaw
     seeds = (estimate, *alternatives)
-    starts = [(ex + ox, ey + oy, eyaw + dyaw) for ex, ey, eyaw in seeds
-              for dyaw in ((0.0,) if gy == 0 else (0.0, -gy, gy))
-              for ox in (0.0, -g, g) for oy in (0.0, -g, g)]
+    grid = [(ox, oy, dyaw) for dyaw in ((0.0,) if gy == 0 else (0.0, -gy, gy))
+            for ox in (0.0, -g, g) for oy in (0.0, -g, g)]
+    starts = [(ex + ox, ey + oy, eyaw + dyaw) for i, (ex, ey, eyaw) in enumerate(seeds)
+              for ox, oy, dyaw in (grid if i == 0 or config.alternative_grid
+                                   else [(0.0, 0.0, 0.0)])]
     results = icp_from(node_pts, scan_pts, starts, config.iterations, config.trim,
                        config.inlier_m)
     results.sort(key=lambda r: -r[0])

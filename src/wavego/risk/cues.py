@@ -178,9 +178,9 @@ def scene_change(obs: Observation, previous: ScanMemory | None, cfg: CueConfig
 def node_progress(xs: F64, ys: F64, start: tuple[float, float, float],
                   node: NodeRef | None) -> tuple[F64, float]:
     """(progress (S,) of the poses ``xs, ys`` from ``start`` toward ``node``, known)."""
-    if node is None or math.hypot(node.dx, node.dy) < NODE_MIN_DISTANCE:
+    d = math.hypot(node.dx, node.dy) if node is not None else 0.0
+    if node is None or d < NODE_MIN_DISTANCE:
         return np.zeros(xs.shape), 0.0
-    d = math.hypot(node.dx, node.dy)
     out: F64 = ((xs - start[0]) * node.dx + (ys - start[1]) * node.dy) / d
     return out, 1.0
 

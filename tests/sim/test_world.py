@@ -91,6 +91,31 @@ def test_standing_up_under_a_barrier_is_a_head_strike() -> None:
     assert w.proprio().body_height < 0.25
 
 
+def test_setting_wheels_down_over_a_slab_fails_and_is_undone() -> None:
+    """Legs standing on a slab's edge cannot put the wheels down there: the transition
+    fails (like a head strike) instead of wedging the feet inside the slab."""
+    w = _world(STEP)
+    _switch(w, Mode.WALK)
+    while w.pose()[0] < 2.0 - 0.3:  # front face of the slab at x = 1.7: feet over the edge
+        w.tick((0.3, 0.0, 0.0))
+    _drive(w, (0.0, 0.0, 0.0), 60)
+    w.tick((0.0, 0.0, 0.0), None, Mode.WHEEL)
+    _drive(w, (0.0, 0.0, 0.0), 100)
+    assert w.tally.transitions_failed == 1
+    assert w.mode is Mode.WALK  # the transition was undone
+    _drive(w, (0.6, 0.0, 0.0), 300)  # still walking: crosses the slab
+    assert w.pose()[0] > 2.0 + 0.3 + 0.35
+    assert w.tally.collisions == 0
+
+
+def test_wheels_go_down_clear_of_a_slab() -> None:
+    w = _world(STEP)
+    _switch(w, Mode.WALK)
+    _drive(w, (0.0, 0.0, 0.0), 20)
+    _switch(w, Mode.WHEEL)
+    assert w.tally.transitions_failed == 0
+
+
 def test_transition_while_moving_is_an_instability_event() -> None:
     w = _world()
     _drive(w, (0.8, 0.0, 0.0), 50)

@@ -45,6 +45,7 @@ from wavego.types import Proprio
 
 Pose = tuple[float, float, float]
 SEPARATION_S = 0.1  # out of contact this long = separated
+_OVERLAP = 0.005  # m the feet must reach into a slab to be standing on it, not beside it
 ORACLE_RES = 0.02  # raster of the evaluator's true-obstacle query (exact to 1 cm)
 _ODOMETRY_DEFAULT_SEED = 0x0D0  # odometry generator of a world built without one
 
@@ -102,6 +103,7 @@ class World:
         self._torso = m.geom("torso").id
         self._robot_geoms = {self._feet, self._torso}
         self._geom_kind = self._classify_geoms()
+        self._step_geoms = [g for g, k in self._geom_kind.items() if k == Kind.STEP]
         self._cam_site = m.site("camera").id
         self._lidar_site = m.site("lidar").id
         self._act = [m.actuator(n).id for n in ("drive_x", "drive_y", "drive_yaw", "posture")]
@@ -252,7 +254,21 @@ class World:
             elif ev is Event.TTL_EXPIRED:
                 t.ttl_expiries += 1
             elif ev is Event.TRANSITION_STARTED:
+                if self._wheels_down_on_a_slab():
+                    t.transitions_failed += 1
+                    self.controller.abort_transition(self.time)
                 self._apply_mode_collisions()
+
+    def _wheels_down_on_a_slab(self) -> bool:
+        """Leaving walk while the feet overlap a slab: the wheels cannot be put down on its
+        edge. The transition fails and is undone, as a head strike is (otherwise the slab's
+        collisions come back with the feet inside it and wedge the robot for good)."""
+        tr = self.controller.transition
+        if self.controller.mode is not Mode.WALK or tr is None or tr.dst is Mode.WALK:
+            return False
+        m, d = self.model, self.data
+        return any(mujoco.mj_geomDistance(m, d, self._feet, g, 0.0, None) < -_OVERLAP
+                   for g in self._step_geoms)
 
     def _apply_mode_collisions(self) -> None:
         """Walking legs step over slabs; wheels and crouched legs do not."""

@@ -169,6 +169,26 @@ def test_residual_cancels_when_robot_does_not_move() -> None:
     assert rt.counters.cancels[VetoCode.RESIDUAL] >= 1
 
 
+def test_a_robot_still_accelerating_from_rest_is_not_a_residual() -> None:
+    """From standstill a robot needs time to reach a fast command (here 1 m/s² towards
+    0.6 m/s); lagging within that is not a residual, on any step of the prefix."""
+    bot = PointBot(accel=1.0)
+    rt = make(ConstPredictor((0.6, 0.0, 0.0)))
+    drive_plant(rt, bot, 60)
+    assert rt.counters.cancels[VetoCode.RESIDUAL] == 0
+    assert bot.x > 0.3
+
+
+def test_a_robot_blocked_from_rest_is_still_a_residual_within_0_4_s() -> None:
+    bot = PointBot(accel=0.0)
+    rt = make(ConstPredictor((0.6, 0.0, 0.0)), audit=MemoryAudit())
+    drive_plant(rt, bot, 40)
+    recs = rt.audit.records  # type: ignore[attr-defined]
+    first = next(r.t for r in recs if r.kind is CommandKind.DRIVE)
+    cancel = next(r.t for r in recs if r.veto is VetoCode.RESIDUAL)
+    assert cancel - first <= 0.4  # 1.2 m/s² reach 0.35 m/s in 0.3 s, then the grace
+
+
 class ScriptedReasoner:
     def __init__(self, outputs: Sequence[object]) -> None:
         self.outputs = outputs

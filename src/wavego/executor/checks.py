@@ -32,6 +32,8 @@ class CheckInput:
     prediction: Prediction
     queue: tuple[Drive, ...] = ()  # the prefix's later drive commands (for the swept check)
     step_s: float = 0.1  # how long each queued command is held
+    start_twist: Drive | None = None  # measured twist when the prefix's first command went out
+    since_start: float = 0.0  # s since then
 
 
 def velocity_residual(obs: Observation, a: Drive, b: Drive, yaw_weight: float) -> float:
@@ -49,6 +51,16 @@ def velocity_residual(obs: Observation, a: Drive, b: Drive, yaw_weight: float) -
     s = 0.0 if dd < 1e-12 else min(max((rel[0] * d[0] + rel[1] * d[1] + rel[2] * d[2]) / dd,
                                        0.0), 1.0)
     return math.sqrt(sum((rel[i] - s * d[i]) ** 2 for i in range(3)))
+
+
+def reachable_twist(start: Drive, target: Drive, elapsed: float, accel: float,
+                    yaw_accel: float) -> Drive:
+    """The twist a robot that had ``start`` ``elapsed`` s ago has at least reached towards
+    ``target``, changing no faster than ``accel`` (linear) and ``yaw_accel`` (yaw)."""
+    lin, yaw = accel * elapsed, yaw_accel * elapsed
+    return (start[0] + min(max(target[0] - start[0], -lin), lin),
+            start[1] + min(max(target[1] - start[1], -lin), lin),
+            start[2] + min(max(target[2] - start[2], -yaw), yaw))
 
 
 def latent_residual(obs: Observation, pred: Prediction, offset: int) -> float | None:
@@ -105,6 +117,12 @@ class RuntimeChecks:
         if inp.held_for < cfg.grace:
             return True
         v = velocity_residual(obs, inp.previous, inp.drive, cfg.yaw_weight)
+        if v > cfg.max_velocity_residual and inp.start_twist is not None:
+            # still catching up from the prefix's start: the segment begins where the
+            # robot can have got to by now, not at the previous command
+            lag = reachable_twist(inp.start_twist, inp.previous, inp.since_start,
+                                  cfg.response_accel, cfg.response_yaw_accel)
+            v = velocity_residual(obs, lag, inp.drive, cfg.yaw_weight)
         if not (math.isfinite(v) and v <= cfg.max_velocity_residual):
             return False
         if cfg.max_latent_residual is None:

@@ -103,6 +103,11 @@ class ResidualConfig:
     max_velocity_residual: float = 0.35  # weighted m/s, see checks.velocity_residual
     yaw_weight: float = 0.3  # m per rad: weight of wz against vx, vy
     grace: float = 0.06  # s after a dispatch before the residual is checked
+    # how fast the robot can be expected to change its twist (m/s², rad/s²): a robot still
+    # catching up from the twist it had when the prefix began, no slower than this, lags
+    # behind its commands without a residual (checks.reachable_twist)
+    response_accel: float = 1.2
+    response_yaw_accel: float = 3.0
     max_latent_residual: float | None = None  # RMS latent distance; None disables
 
     def __post_init__(self) -> None:

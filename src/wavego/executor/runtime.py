@@ -89,6 +89,8 @@ class _Prefix:
     command: Command | None = None
     previous: Drive = ZERO_DRIVE
     settle_deadline: float | None = None
+    start_twist: Drive | None = None  # measured when its first command went out
+    started_at: float = 0.0
 
 
 @dataclass
@@ -252,6 +254,9 @@ class Runtime:
         if self._clearance.emergency(obs, drive):
             return self._cancel(obs, VetoCode.ESTOP, GateOutcome(clear=False))
         gamma = GateOutcome()
+        if p.start_twist is None:
+            prop = obs.proprio
+            p.start_twist, p.started_at = (prop.vx, prop.vy, prop.wz), obs.t
         if self.config.interruption:
             lookahead = self.config.clearance.prefix_lookahead
             queue = queued_drives(p.steps, p.index) if lookahead else ()
@@ -259,7 +264,8 @@ class Runtime:
                              hold_left=(timing.ticks_per_step - p.ticks) * timing.tick,
                              held_for=p.ticks * timing.tick, offset=step.offset,
                              prediction=p.prediction, queue=queue,
-                             step_s=timing.ticks_per_step * timing.tick)
+                             step_s=timing.ticks_per_step * timing.tick,
+                             start_twist=p.start_twist, since_start=obs.t - p.started_at)
             veto, gamma = self._checks.run(obs, inp, self._tasks.state)
             if veto is not VetoCode.OK:
                 return self._cancel(obs, veto, gamma)

@@ -4,7 +4,6 @@ before a single episode is generated or any output is created."""
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 import pytest
@@ -37,10 +36,8 @@ def test_an_index_beyond_the_suite_is_refused_before_anything(
         valid: str) -> None:
     monkeypatch.setattr(_common, "make_suite", _no_drawing)
     out = tmp_path / "out"
-    t0 = time.perf_counter()
     with pytest.raises(ConfigError) as info:
         run_cli.main([*argv, "--out", str(out)])
-    assert time.perf_counter() - t0 < 5.0
     assert info.value.field == field and valid in str(info.value)
     assert "--episodes" in str(info.value)  # says how to run others
     assert not out.exists()

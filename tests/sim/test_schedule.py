@@ -40,6 +40,21 @@ def test_loop_closes_the_polygon() -> None:
     assert m.position_at(12.0) == pytest.approx((0.0, 0.0))
 
 
+@settings(max_examples=60, deadline=None)
+@given(pts=st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5)), min_size=2, max_size=5),
+       speed=st.floats(0.1, 2.0), start=st.floats(0.0, 3.0), ping_pong=st.booleans(),
+       times=st.lists(st.floats(0.0, 60.0), min_size=1, max_size=20))
+def test_the_scalar_velocity_is_the_vectorised_one_bit_for_bit(
+        pts: list[tuple[float, float]], speed: float, start: float, ping_pong: bool,
+        times: list[float]) -> None:
+    if sum(math.dist(a, b) for a, b in itertools.pairwise(pts)) < 0.1:
+        return
+    m = MovingObstacle(0.2, 1.0, RGBA, tuple(pts), speed, start, ping_pong)
+    for t in [*times, start, start + m.period / 2.0, start + m.period]:
+        v = m.velocities(t)
+        assert m.velocity_at(t) == (float(v[0]), float(v[1])), t
+
+
 @settings(max_examples=40, deadline=None)
 @given(pts=st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5)), min_size=2, max_size=5),
        speed=st.floats(0.1, 2.0), start=st.floats(0.0, 3.0), ping_pong=st.booleans())

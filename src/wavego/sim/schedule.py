@@ -143,8 +143,27 @@ class MovingObstacle:
         return (x0 + frac * (x1 - x0), y0 + frac * (y1 - y0))
 
     def velocity_at(self, t: float) -> tuple[float, float]:
-        v = self.velocities(t)
-        return (float(v[0]), float(v[1]))
+        """Scalar `velocities` (the yielding rule asks for it every tick): the same
+        arithmetic in plain floats, bit for bit (tests/sim/test_schedule.py)."""
+        if not t >= self.start_time:
+            return (0.0, 0.0)
+        cum, pts = self._scalar_path
+        s = self.speed * max(t - self.start_time, 0.0)
+        length = cum[-1]
+        sign = 1.0
+        if self.ping_pong:
+            u = s % (2.0 * length)
+            arc = 2.0 * length - u if u > length else u
+            sign = -1.0 if u > length else 1.0
+        else:
+            arc = s % length
+        i = min(max(bisect.bisect_right(cum, arc) - 1, 0), len(cum) - 2)
+        (x0, y0), (x1, y1) = pts[i], pts[i + 1]
+        dx, dy = x1 - x0, y1 - y0
+        n = math.sqrt(dx * dx + dy * dy)
+        n = n if n > 0 else 1.0
+        rate = self.speed * sign
+        return ((dx / n) * rate, (dy / n) * rate)
 
     def to_dict(self) -> dict[str, Any]:
         return {"radius": self.radius, "height": self.height, "rgba": list(self.rgba),

@@ -19,6 +19,7 @@ from wavego.types import (
     Observation,
     Prediction,
     Subgoal,
+    TaskState,
     VetoCode,
 )
 
@@ -102,6 +103,21 @@ def fresh(obs: Observation, cfg: FreshnessConfig) -> bool:
     return rgbd <= cfg.max_rgbd_age and lidar <= cfg.max_lidar_age and (
         proprio <= cfg.max_proprio_age
     )
+
+
+def reuse_veto(obs: Observation, pred: Prediction, task: TaskState, configured_at: float,
+               max_age: float, eps: float = 1e-9) -> VetoCode:
+    """Whether a buffered rollout may still start a prefix at ``obs``: not older than
+    ``max_age``, made after the last configuration change in the mode the robot is in, with
+    no transition running, for the task state that holds now."""
+    if obs.t - pred.stamp > max_age + eps:
+        return VetoCode.PREDICTION_STALE
+    if pred.stamp < configured_at - eps or pred.assumed_mode != obs.mode or (
+            obs.proprio.transition_active):
+        return VetoCode.PREDICTION_MODE
+    if not pred.assumed_task.same_task(task):
+        return VetoCode.PREDICTION_TASK
+    return VetoCode.OK
 
 
 def prefix_validity(

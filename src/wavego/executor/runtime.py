@@ -30,10 +30,18 @@ from wavego.executor.backoff import ClearingPlan, plan_clearing, plan_retry_move
 from wavego.executor.checks import CheckInput, RuntimeChecks
 from wavego.executor.clearance import ClearanceChecker
 from wavego.executor.config import RuntimeConfig
+from wavego.executor.confirm import Confirmation
 from wavego.executor.counters import Counters
 from wavego.executor.gate import GateOutcome, TransitionGate
 from wavego.executor.ids import IdCounter
-from wavego.executor.prefix import PrefixStep, build_steps, fresh, prefix_validity, queued_drives
+from wavego.executor.prefix import (
+    PrefixStep,
+    build_steps,
+    fresh,
+    prefix_validity,
+    queued_drives,
+    reuse_veto,
+)
 from wavego.executor.protocols import (
     Action4,
     PredictionContext,
@@ -48,7 +56,7 @@ from wavego.executor.risk import call_step_risk
 from wavego.executor.selectors import PrefixSelector, Selection
 from wavego.executor.task import NOT_DUE, TaskTracker
 from wavego.executor.validation import PredictorFailure, validate_prediction
-from wavego.robot_spec import DEFAULT_ROBOT, Mode, RobotSpec
+from wavego.robot_spec import DEFAULT_ROBOT, RobotSpec
 from wavego.types import (
     U8,
     ZERO_DRIVE,
@@ -89,7 +97,7 @@ class _Prefix:
     command: Command | None = None
     previous: Drive = ZERO_DRIVE
     settle_deadline: float | None = None
-    start_twist: Drive | None = None  # measured when its first command went out
+    start_twist: Drive = ZERO_DRIVE  # measured when it started (residual: the robot's lag)
     started_at: float = 0.0
 
 
@@ -101,16 +109,6 @@ class _Clearing:
     reason: VetoCode
     ends_at: float | None = None  # set when its command is first published
     command: Command | None = None
-
-
-@dataclass
-class _Confirm:
-    kind: CommandKind
-    mode: Mode | None
-    height: float | None
-    start_mode: Mode
-    deadline: float
-    seen_active: bool = False
 
 
 class Runtime:
@@ -149,7 +147,7 @@ class Runtime:
         self._prefix: _Prefix | None = None
         self._pending: _Pending | None = None
         self._buffered: Prediction | None = None
-        self._confirm: _Confirm | None = None
+        self._confirm: Confirmation | None = None
         self._clearing: _Clearing | None = None
         self._boxed = 0  # clearance/e-stop cancels in a row with no command step completed
         self._stale_noted = False  # a stale_sensing hold was recorded since the last request
@@ -254,9 +252,6 @@ class Runtime:
         if self._clearance.emergency(obs, drive):
             return self._cancel(obs, VetoCode.ESTOP, GateOutcome(clear=False))
         gamma = GateOutcome()
-        if p.start_twist is None:
-            prop = obs.proprio
-            p.start_twist, p.started_at = (prop.vx, prop.vy, prop.wz), obs.t
         if self.config.interruption:
             lookahead = self.config.clearance.prefix_lookahead
             queue = queued_drives(p.steps, p.index) if lookahead else ()
@@ -348,7 +343,7 @@ class Runtime:
             duration = self.config.timing.posture_duration
             self.counters.postures_dispatched += 1
             self._height = step.posture
-        self._confirm = _Confirm(step.kind, step.mode, step.posture, obs.mode,
+        self._confirm = Confirmation(step.kind, step.mode, step.posture, obs.mode,
                                  obs.t + duration + self.config.timing.confirm_margin)
         self._drop_predictions(VetoCode.PREDICTION_MODE)
         return cmd
@@ -359,15 +354,7 @@ class Runtime:
         if c is None:
             return True
         prop = obs.proprio
-        c.seen_active = c.seen_active or prop.transition_active
-        if c.kind is CommandKind.MODE:
-            done = not prop.transition_active and prop.mode == c.mode
-            failed = c.seen_active and not prop.transition_active and prop.mode != c.mode
-        else:
-            target = c.height if c.height is not None else prop.body_height
-            done = not prop.transition_active and prop.mode == c.start_mode and abs(
-                prop.body_height - target) <= self.config.gate.height_tolerance
-            failed = prop.mode != c.start_mode
+        done, failed = c.observe(prop, self.config.gate.height_tolerance)
         if not done and not failed and obs.t <= c.deadline + _EPS:
             return False
         self._confirm = None
@@ -562,23 +549,14 @@ class Runtime:
         goal = result.extra.get("goal")
         self._tasks.goal_cue = float(goal[0]) if goal is not None else None
 
-    def _reuse_veto(self, obs: Observation, pred: Prediction) -> VetoCode:
-        if obs.t - pred.stamp > self.config.timing.max_prediction_age + _EPS:
-            return VetoCode.PREDICTION_STALE
-        if pred.stamp < self._configured_at - _EPS or pred.assumed_mode != obs.mode or (
-                obs.proprio.transition_active):
-            return VetoCode.PREDICTION_MODE
-        if not pred.assumed_task.same_task(self._tasks.state):
-            return VetoCode.PREDICTION_TASK
-        return VetoCode.OK
-
     def _try_start(self, obs: Observation) -> None:
         """Start a prefix from the buffered rollout if it passes reuse checks and K_t > 0."""
         pred = self._buffered
         if pred is None or self._confirm is not None:
             return
         self._buffered = None
-        veto = self._reuse_veto(obs, pred)
+        veto = reuse_veto(obs, pred, self._tasks.state, self._configured_at,
+                          self.config.timing.max_prediction_age)
         if veto is not VetoCode.OK:
             self.counters.predictions_discarded[veto] += 1
             self._write(obs, _RecordSpec(CommandKind.DRIVE, True, veto, prediction=pred,
@@ -601,7 +579,9 @@ class Runtime:
             self._refuse_rollout(obs, pred, sel, sel.veto, "K=0: stop and re-sense")
             return
         self.counters.predictions_used += 1
-        self._prefix = _Prefix(pred, sel, build_steps(pred, sel.k, obs.mode, height, tol))
+        prop = obs.proprio
+        self._prefix = _Prefix(pred, sel, build_steps(pred, sel.k, obs.mode, height, tol),
+                               start_twist=(prop.vx, prop.vy, prop.wz), started_at=obs.t)
 
     def _refuse_rollout(self, obs: Observation, pred: Prediction, sel: Selection | None,
                         veto: VetoCode, note: str) -> None:

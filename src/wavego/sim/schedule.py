@@ -125,18 +125,26 @@ class MovingObstacle:
         pts = tuple((float(x), float(y)) for x, y in self.polyline)
         return tuple(float(c) for c in self._cum), pts
 
+    def _scalar_arc(self, t: float) -> tuple[float, float, int]:
+        """`_arc` and `_segment` for one time in plain floats: (arc position, direction
+        sign, segment index)."""
+        cum = self._scalar_path[0]
+        s = self.speed * max(t - self.start_time, 0.0)
+        length = cum[-1]
+        sign = 1.0
+        if self.ping_pong:
+            u = s % (2.0 * length)
+            back = u > length
+            arc, sign = (2.0 * length - u, -1.0) if back else (u, 1.0)
+        else:
+            arc = s % length
+        return arc, sign, min(max(bisect.bisect_right(cum, arc) - 1, 0), len(cum) - 2)
+
     def position_at(self, t: float) -> tuple[float, float]:
         """Scalar `positions`: the world calls it for every mover on every controller tick,
         so it avoids numpy's per-call overhead (same arithmetic, plain floats)."""
         cum, pts = self._scalar_path
-        s = self.speed * max(t - self.start_time, 0.0)
-        length = cum[-1]
-        if self.ping_pong:
-            u = s % (2.0 * length)
-            arc = 2.0 * length - u if u > length else u
-        else:
-            arc = s % length
-        i = min(max(bisect.bisect_right(cum, arc) - 1, 0), len(cum) - 2)
+        arc, _, i = self._scalar_arc(t)
         seg = cum[i + 1] - cum[i]
         frac = (arc - cum[i]) / seg if seg > 0 else 0.0
         (x0, y0), (x1, y1) = pts[i], pts[i + 1]
@@ -147,18 +155,8 @@ class MovingObstacle:
         arithmetic in plain floats, bit for bit (tests/sim/test_schedule.py)."""
         if not t >= self.start_time:
             return (0.0, 0.0)
-        cum, pts = self._scalar_path
-        s = self.speed * max(t - self.start_time, 0.0)
-        length = cum[-1]
-        sign = 1.0
-        if self.ping_pong:
-            u = s % (2.0 * length)
-            arc = 2.0 * length - u if u > length else u
-            sign = -1.0 if u > length else 1.0
-        else:
-            arc = s % length
-        i = min(max(bisect.bisect_right(cum, arc) - 1, 0), len(cum) - 2)
-        (x0, y0), (x1, y1) = pts[i], pts[i + 1]
+        _, sign, i = self._scalar_arc(t)
+        (x0, y0), (x1, y1) = self._scalar_path[1][i], self._scalar_path[1][i + 1]
         dx, dy = x1 - x0, y1 - y0
         n = math.sqrt(dx * dx + dy * dy)
         n = n if n > 0 else 1.0

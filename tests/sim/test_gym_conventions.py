@@ -7,6 +7,7 @@ import math
 import subprocess
 import sys
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -139,9 +140,15 @@ def test_flat_env_is_the_native_env_with_an_image_depth(episodes: list[EpisodeSp
                                   np.rint(np.clip(a["depth"] * scale, 0, 255)).astype(np.uint8))
 
 
-def test_stable_baselines3_ppo_trains_on_the_flat_env(episodes: list[EpisodeSpec]) -> None:
+def test_stable_baselines3_ppo_trains_on_the_flat_env(episodes: list[EpisodeSpec],
+                                                      tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
     sb3 = pytest.importorskip("stable_baselines3")
     import torch
+
+    # without a folder, SB3's logger makes an empty SB3-<date> folder in the system temp
+    # folder on every run
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path / "sb3"))
 
     torch.set_num_threads(1)
     model = sb3.PPO("MultiInputPolicy", ImageNavFlatEnv(episodes), n_steps=16, batch_size=8,

@@ -147,3 +147,44 @@ def test_bad_tracker_config_names_the_field() -> None:
         TrackerConfig(register_goal_every=-0.1)
     with pytest.raises(ConfigError, match="register_goal_turn"):
         TrackerConfig(register_goal_turn=math.nan)
+
+
+def _scan_with_return_at(x: float, y: float, beams: int = 360, max_range: float = 8.0
+                         ) -> tuple[np.ndarray, float]:
+    """A scan (body frame) with one return, on the beam nearest the bearing of (x, y)."""
+    ranges = np.full(beams, max_range, np.float32)
+    beam = round(math.atan2(y, x) / (2 * math.pi) * beams) % beams
+    ranges[beam] = math.hypot(x, y)
+    return ranges, max_range
+
+
+def test_reached_needs_the_way_on_in_sight_when_a_scan_is_given() -> None:
+    """0.25 m short of node 2 (within reach): the tracker moves on to node 3 only when no
+    return lies within sight_half_width of the straight line to node 3 — a doorway's jamb
+    beside that line keeps node 2, the door's entry, as the target; within close_reach the
+    node counts whatever the scan says; without a scan, or with the test off, reach alone."""
+    route = _route([(0.5 * k, 0.0) for k in range(6)])
+    cfg = TrackerConfig(register=None)
+    pose = (0.75, 0.0, 0.0)  # 0.25 m before node 2 at (1.0, 0); node 3 is 0.75 m ahead
+    jamb = _scan_with_return_at(0.5, 0.3)  # 0.3 m beside the line to node 3
+    far = _scan_with_return_at(0.5, 0.6)  # outside the 0.35 m corridor
+    behind = _scan_with_return_at(-0.5, 0.1)  # behind the robot
+    assert cfg.sight_half_width == 0.35 and cfg.close_reach < 0.25 <= cfg.reach
+
+    def index(scan: tuple[np.ndarray, float] | None, config: TrackerConfig = cfg,
+              at: tuple[float, float, float] = pose) -> int:
+        tracker = RouteTracker(route, config)
+        tracker.index = 2
+        return tracker.update(at, None, scan).index
+
+    assert index(jamb) == 2
+    assert index(far) == 3 and index(behind) == 3 and index(None) == 3
+    assert index(jamb, TrackerConfig(register=None, sight_half_width=None)) == 3
+    assert index(jamb, at=(0.9, 0.0, 0.0)) == 3  # 0.1 m from node 2: close_reach
+
+
+def test_close_reach_may_not_exceed_reach() -> None:
+    with pytest.raises(ConfigError, match="close_reach"):
+        TrackerConfig(reach=0.2, close_reach=0.3)
+    with pytest.raises(ConfigError, match="sight_half_width"):
+        TrackerConfig(sight_half_width=0.0)

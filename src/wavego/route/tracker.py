@@ -8,6 +8,13 @@ of it, or has passed it along the route (beyond the node along the direction of 
 into it, within `TrackerConfig.corridor` of the route sideways). A window keeps a route that
 doubles back from snapping ahead; only-forward keeps progress from flickering.
 
+*Reached* needs the way on in sight when the update has a LiDAR scan: within `reach` of node
+j counts only if no return lies in the corridor `sight_half_width` either side of the straight
+line from the robot to node j + 1 (within `close_reach` it counts whatever the scan says). A
+node is often a doorway's entry: reached 0.3 m to the side of it, the straight line to the
+node beyond the door runs through the door's jamb, and a predictor steering on that node
+pushes into the jamb until the episode times out (calib-0033, calib-0043: docs/route.md).
+
 It answers with a `RouteFix`: the next node (index, its pose in the robot's body frame, its
 required mode, whether it is the last), route progress p ∈ [0, 1] (the arc length of the
 robot's projection onto the current stretch over the route's length; never decreasing) and
@@ -71,7 +78,14 @@ def relative(a: Pose, b: Pose) -> Pose:
 class TrackerConfig:
     """Localisation thresholds (metres; ``window`` in nodes)."""
 
-    reach: float = 0.3  # within this of the next node: reached
+    reach: float = 0.3  # within this of the next node: reached (the way on in sight)
+    # m: within this of the next node it is reached whatever the scan says
+    close_reach: float = 0.12
+    # m either side of the line from the robot to the node after the next one that must hold
+    # no LiDAR return for `reach` to count: the robot's half-length (0.35 m), the room it needs
+    # to turn onto that line (its half-width with the clearance check's inflation, 0.2 m, let
+    # calib-0033 cut the door's corner and stick: docs/route.md); None: `reach` alone
+    sight_half_width: float | None = 0.35
     corridor: float = 1.0  # "passed" counts only this close to the route sideways
     window: int = 4  # nodes ahead searched per update
     register: RegisterConfig | None = DEFAULT_REGISTER  # None: odometry alone
@@ -85,14 +99,20 @@ class TrackerConfig:
     goal_anchor: float = 1.0  # m of route before the goal whose nodes may stand in for it
 
     def __post_init__(self) -> None:
-        for name in ("reach", "corridor", "register_every", "register_goal",
-                     "register_goal_every", "register_goal_turn", "goal_anchor"):
+        names = ["reach", "close_reach", "corridor", "register_every", "register_goal",
+                 "register_goal_every", "register_goal_turn", "goal_anchor"]
+        if self.sight_half_width is not None:
+            names.append("sight_half_width")
+        for name in names:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or not (
                     math.isfinite(value) and value > 0):
                 raise ConfigError(name, value, "must be a finite number > 0")
         if isinstance(self.window, bool) or not isinstance(self.window, int) or self.window < 1:
             raise ConfigError("window", self.window, "must be an integer >= 1")
+        if self.close_reach > self.reach:
+            raise ConfigError("close_reach", self.close_reach, f"must not exceed reach "
+                              f"{self.reach}")
 
 
 DEFAULT_TRACKER = TrackerConfig()
@@ -160,7 +180,7 @@ class RouteTracker:
         ``scan`` registration."""
         if scan is not None and self.config.register is not None:
             self._register(pose, scan, self.config.register)
-        self.index = self._advance(pose)
+        self.index = self._advance(pose, None if scan is None else scan_points(*scan))
         if self.corrector is not None and rgb is not None:
             proposal = self.corrector.propose(self.route, self.index, rgb)
             if proposal is not None and self.index < proposal <= min(
@@ -227,24 +247,28 @@ class RouteTracker:
         self.poses = out
         return True
 
-    def _advance(self, pose: Pose) -> int:
+    def _advance(self, pose: Pose, hits: F64 | None) -> int:
         r, cfg = self.route, self.config
         i = self.index
         hi = min(i + cfg.window - 1, r.n - 1)  # the window: nodes i .. i + window - 1
         # the furthest node of the window already reached or passed
         for j in range(hi, i - 1, -1):
-            if j < r.n - 1 and self._done_with(j, pose):
+            if j < r.n - 1 and self._done_with(j, pose, hits):
                 return j + 1
         return i
 
-    def _done_with(self, j: int, pose: Pose) -> bool:
-        """Reached node ``j``, or passed it: beyond it along the stretch into it, no further
-        than the stretch out of it, inside the corridor, heading the route's way (so a route
-        that doubles back next to itself does not count as passed from the other leg)."""
+    def _done_with(self, j: int, pose: Pose, hits: F64 | None) -> bool:
+        """Reached node ``j`` (the way on to node j + 1 in sight of ``hits``, the scan's
+        returns in the body frame, unless within `close_reach`), or passed it: beyond it
+        along the stretch into it, no further than the stretch out of it, inside the
+        corridor, heading the route's way (so a route that doubles back next to itself does
+        not count as passed from the other leg)."""
         p = self.poses
         x, y, yaw = pose
         nx, ny = float(p[j, 0]), float(p[j, 1])
-        if math.hypot(x - nx, y - ny) <= self.config.reach:
+        near = math.hypot(x - nx, y - ny)
+        if near <= self.config.close_reach or (near <= self.config.reach
+                                               and self._in_sight(j + 1, pose, hits)):
             return True
         tx, ty = nx - float(p[j - 1, 0]), ny - float(p[j - 1, 1])
         seg = math.hypot(tx, ty)
@@ -256,6 +280,22 @@ class RouteTracker:
         out = float(np.hypot(*(p[j + 1, :2] - p[j, :2])))
         return (0.0 <= along <= out + self.config.reach and across <= self.config.corridor
                 and math.cos(yaw) * tx + math.sin(yaw) * ty > 0.0)
+
+    def _in_sight(self, j: int, pose: Pose, hits: F64 | None) -> bool:
+        """Whether no return of ``hits`` lies within `sight_half_width` of the straight line
+        from the robot to node ``j`` (True without a scan or with the test off)."""
+        w = self.config.sight_half_width
+        if hits is None or w is None or not len(hits):
+            return True
+        node = (float(self.poses[j, 0]), float(self.poses[j, 1]), float(self.poses[j, 2]))
+        dx, dy, _ = relative(pose, node)
+        length = math.hypot(dx, dy)
+        if length < 1e-9:
+            return True
+        ux, uy = dx / length, dy / length
+        along = hits[:, 0] * ux + hits[:, 1] * uy
+        across = np.abs(hits[:, 1] * ux - hits[:, 0] * uy)
+        return not bool(np.any((along >= 0.0) & (along <= length) & (across <= w)))
 
     def _answer(self, pose: Pose) -> RouteFix:
         r = self.route

@@ -82,9 +82,9 @@ class TrackerConfig:
     # m: within this of the next node it is reached whatever the scan says
     close_reach: float = 0.12
     # m either side of the line from the robot to the node after the next one that must hold
-    # no LiDAR return for `reach` to count: the robot's half-length (0.35 m), the room it needs
-    # to turn onto that line (its half-width with the clearance check's inflation, 0.2 m, let
-    # calib-0033 cut the door's corner and stick: docs/route.md); None: `reach` alone
+    # no LiDAR return for `reach` to count: the robot's half-length, the room it needs to turn
+    # onto that line (0.2 m, its half-width plus the clearance inflation, still let calib-0033
+    # cut a door's corner and stick: docs/route.md); None: `reach` alone, no scan needed
     sight_half_width: float | None = 0.35
     corridor: float = 1.0  # "passed" counts only this close to the route sideways
     window: int = 4  # nodes ahead searched per update

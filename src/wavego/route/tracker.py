@@ -177,10 +177,12 @@ class RouteTracker:
     def update(self, pose: Pose, rgb: U8 | None = None, scan: Scan | None = None
                ) -> RouteFix:
         """Advance on ``pose`` (odometry frame) and answer; ``rgb`` feeds the corrector,
-        ``scan`` registration."""
-        if scan is not None and self.config.register is not None:
-            self._register(pose, scan, self.config.register)
-        self.index = self._advance(pose, None if scan is None else scan_points(*scan))
+        ``scan`` registration and the sight test (its returns in the body frame, once)."""
+        reg = self.config.register
+        hits = None if scan is None else scan_points(scan[0], scan[1], reg or DEFAULT_REGISTER)
+        if hits is not None and reg is not None:
+            self._register(pose, hits, reg)
+        self.index = self._advance(pose, hits)
         if self.corrector is not None and rgb is not None:
             proposal = self.corrector.propose(self.route, self.index, rgb)
             if proposal is not None and self.index < proposal <= min(
@@ -189,8 +191,9 @@ class RouteTracker:
         self.fix = self._answer(pose)
         return self.fix
 
-    def _register(self, pose: Pose, scan: Scan, config: RegisterConfig) -> None:
-        """Match a node against ``scan`` when due; on a match, move the route onto it.
+    def _register(self, pose: Pose, points: F64, config: RegisterConfig) -> None:
+        """Match a node against the scan's ``points`` (body frame) when due; on a match,
+        move the route onto it.
         Near the goal: the goal node, else (its view refused, e.g. one flat wall) the nodes
         within `goal_anchor` of route before it, nearest first — any of them fixes the
         goal's position to within that short stretch of route."""
@@ -208,7 +211,6 @@ class RouteTracker:
                        if r.length - float(r.arc[j]) <= self.config.goal_anchor]
         else:
             anchors = [self.index]
-        points = scan_points(scan[0], scan[1], config)
         for j in anchors:
             if self._match(j, pose, points, config):
                 self.registered = self.registered or near_goal

@@ -6,12 +6,14 @@ Runs one closed-loop episode of the ``id`` suite (the default run config with th
 predictor, its timeout capped at ``--cap-s`` simulated seconds) and records every
 ``register`` call of its route tracker: the node's view points, the live scan, the estimate
 and the alternatives — realistic inputs (about 260 view points, 350 scan points, 9 or 18
-starts). Then it times ``register`` on all of them, pass after pass interleaved with the
-reference, the algorithm as it was before the lock-step ICP (one start after the other, one
-``cKDTree.query`` per ICP step; kept in tests/route/test_register_exact.py), and prints the
-milliseconds per call of each (process CPU time, the best of ``--reps`` passes: on a shared
-machine the CPU figure is the one to read), their ratio, and how many answers differ (0:
-identical). The episode's wall time and the part of it spent in ``register`` come first.
+starts). Then it times ``register`` on all of them, pass after pass interleaved with the reference,
+the algorithm as it was before the lock-step ICP (one start after the other, one
+``cKDTree.query`` per ICP step; kept in tests/route/test_register_exact.py), and, where
+numba is installed, with the lock-step ICP's numpy look-ups and fit in place of its compiled
+ones (`wavego.route._icp_kernels`), and prints the milliseconds per call of each (process
+CPU time, the best of ``--reps`` passes: on a shared machine the CPU figure is the one to
+read), their ratio, and how many answers differ (0: identical). The episode's wall time and
+the part of it spent in ``register`` come first.
 Figures only, never asserted: they depend on the machine.
 """
 
@@ -32,6 +34,7 @@ from typing import Any
 import wavego.route.tracker as tracker
 from wavego.assembly import RunConfig
 from wavego.eval.closed_loop import run_episode
+from wavego.route import _icp_kernels
 from wavego.route.register import register
 from wavego.sim.episodes import make_suite
 
@@ -101,21 +104,38 @@ def main() -> None:
     if not calls:
         return
     ref = _reference()
-    best = {"reference": float("inf"), "register": float("inf")}
+    shipped = _icp_kernels.KERNEL
+
+    def with_kernel(kernel: str) -> Callable[..., object]:
+        def run(*call: Any) -> object:
+            _icp_kernels.KERNEL = kernel
+            try:
+                return register(*call)
+            finally:
+                _icp_kernels.KERNEL = shipped
+        return run
+
+    rows: dict[str, Callable[..., object]] = {
+        "reference (one start at a time)": ref._reference_register,
+        "register, numpy look-ups and fit": with_kernel("numpy")}
+    if shipped == "numba":
+        rows["register, compiled (shipped)"] = with_kernel("numba")
+        register(*calls[0])  # compile, or load the kernel cache, before timing
+    best = dict.fromkeys(rows, float("inf"))
     answers: dict[str, list[object]] = {}
     for _ in range(args.reps):
-        for name, fn in (("reference", ref._reference_register), ("register", register)):
+        for name, fn in rows.items():
             t, out = _pass(fn, calls)
             best[name] = min(best[name], t)
             answers[name] = out
-    differ = sum(_answer(a) != _answer(b)
-                 for a, b in zip(answers["reference"], answers["register"], strict=True))
     per = {k: 1e3 * v / len(calls) for k, v in best.items()}
-    print(f"reference (one start at a time): {per['reference']:8.2f} ms/call")
-    print(f"register (lock step):            {per['register']:8.2f} ms/call")
-    print(f"ratio {per['reference'] / per['register']:.2f}x; answers that differ: {differ} "
-          f"of {len(calls)}")
-
+    first = next(iter(rows))
+    for name in rows:
+        differ = sum(_answer(a) != _answer(b)
+                     for a, b in zip(answers[first], answers[name], strict=True))
+        note = "" if name == first else (f"  ({per[first] / per[name]:.2f}x faster; answers "
+                                         f"that differ: {differ} of {len(calls)})")
+        print(f"{name:<34} {per[name]:8.2f} ms/call{note}")
 
 if __name__ == "__main__":
     main()

@@ -17,7 +17,7 @@ POINTBOT = Path(__file__).with_name("pointbot.py")
 
 # the executor's level of wavego: what `wavego.executor` may import (tests/test_layering.py)
 ALLOWED_WAVEGO = ("executor", "types", "errors", "robot_spec", "_atomic", "_angles", "_json",
-                  "paths")
+                  "_numba", "paths")
 
 BLOCKER = f"""
 import sys

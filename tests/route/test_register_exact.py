@@ -20,6 +20,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from wavego._angles import wrap
+from wavego.route import _icp_kernels
 from wavego.route._icp import K, Nearest, icp_from
 from wavego.route.register import RegisterConfig, Registration, register, spread
 
@@ -180,9 +181,17 @@ def _case(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, Pose,
     return node, scan, estimate, alternatives, config
 
 
+KERNELS = ["numpy"] + (["numba"] if _icp_kernels.KERNEL == "numba" else [])
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
 @pytest.mark.parametrize("seed", range(6))
-def test_register_equals_the_one_start_at_a_time_reference(seed: int) -> None:
-    """Every start's (share, pose) and `register`'s answer, bit for bit (50 cases a seed)."""
+def test_register_equals_the_one_start_at_a_time_reference(seed: int, kernel: str,
+                                                           monkeypatch: pytest.MonkeyPatch
+                                                           ) -> None:
+    """Every start's (share, pose) and `register`'s answer, bit for bit (50 cases a seed),
+    with the numpy look-ups and fit and with the compiled ones."""
+    monkeypatch.setattr(_icp_kernels, "KERNEL", kernel)
     rng = np.random.default_rng(seed)
     for _ in range(50):
         node, scan, estimate, alternatives, config = _case(rng)

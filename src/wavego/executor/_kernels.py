@@ -20,13 +20,11 @@ this file where that is writable.
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
+from wavego import _numba
 from wavego.types import F64
 
 DEEPER = 1e-3  # m: growth of a point's penetration that counts as pushing into it
@@ -76,14 +74,6 @@ def _blocked_loops(px: F64, py: F64, xs: F64, ys: F64, c: F64, s: F64, hl: float
     return False
 
 
-def _numba_available() -> bool:
-    """Whether numba is installed (found, not imported: importing it costs about a second)."""
-    try:
-        return importlib.util.find_spec("numba") is not None
-    except ImportError:  # an import hook that refuses it
-        return False
-
-
 def _depth_loops(z: np.ndarray, stride: int, ax: F64, ay: F64, az: F64, lift: float,
                  pitch: float, roll: float, low: float, high: float, max_range: np.float32,
                  ox: float, oy: float, out_x: F64, out_y: F64) -> int:
@@ -107,20 +97,7 @@ def _depth_loops(z: np.ndarray, stride: int, ax: F64, ay: F64, az: F64, lift: fl
     return kept
 
 
-KERNEL = "numba" if _numba_available() else "numpy"  # which implementation runs
-_jit: dict[str, Callable[..., Any]] = {}
-
-
-def _compiled(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """``fn`` compiled by numba (or loaded from its on-disk cache) on first use, so that
-    importing the executor stays cheap."""
-    out = _jit.get(fn.__name__)
-    if out is None:
-        import numba
-
-        out = numba.njit(cache=True, nogil=True, fastmath=False)(fn)
-        _jit[fn.__name__] = out
-    return out
+KERNEL = "numba" if _numba.available() else "numpy"  # which implementation runs
 
 
 def blocked(px: F64, py: F64, xs: F64, ys: F64, c: F64, s: F64, hl: float,
@@ -128,7 +105,7 @@ def blocked(px: F64, py: F64, xs: F64, ys: F64, c: F64, s: F64, hl: float,
     """`blocked_numpy`'s answer, from the compiled loop where numba is installed."""
     if KERNEL == "numpy":
         return blocked_numpy(px, py, xs, ys, c, s, hl, hw)
-    return bool(_compiled(_blocked_loops)(px, py, xs, ys, c, s, hl, hw))
+    return bool(_numba.compiled(_blocked_loops)(px, py, xs, ys, c, s, hl, hw))
 
 
 def depth_points(z: np.ndarray, stride: int, rays: tuple[F64, F64, F64], lift: float,
@@ -143,7 +120,7 @@ def depth_points(z: np.ndarray, stride: int, rays: tuple[F64, F64, F64], lift: f
     out_x, out_y = np.empty(size), np.empty(size)
     # the range test in the image's own dtype, as numpy compares an array with a float
     limit = z.dtype.type(max_range)
-    n = int(_compiled(_depth_loops)(z, stride, ax, ay, az, lift, tilt[0], tilt[1], band[0],
+    n = int(_numba.compiled(_depth_loops)(z, stride, ax, ay, az, lift, tilt[0], tilt[1], band[0],
                                     band[1], limit, offset[0], offset[1], out_x, out_y))
     return out_x[:n], out_y[:n]
 

@@ -19,7 +19,11 @@ and compares):
 * the arithmetic of each step is the one-start code's: the same selection of pairs, in the
   same order (`_steps`), the same fit (`fit_many`: the reductions on each start's own slice,
   only the elementwise operations over all starts at once), the same rotation (one BLAS
-  product per pose, `transform_many`) and the same convergence test.
+  product per pose, `transform_many`) and the same convergence test;
+* where numba is installed, `wavego.route._icp_kernels` answers the look-ups (a uniform
+  grid instead of the certificates and the tree, `GridNearest`) and the fit's reductions
+  (`fit_sums`) in compiled loops, with the same answers (about half the time of a
+  registration; docs/performance.md).
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from wavego._angles import wrap
+from wavego.route import _icp_kernels
 from wavego.types import F64
 
 Pose = tuple[float, float, float]
@@ -68,9 +73,16 @@ def fit_many(a: F64, b: F64, counts: list[int]) -> list[Pose]:
     aa, bb = a - np.repeat(ca, n, axis=0), b - np.repeat(cb, n, axis=0)
     pxx = aa[:, 0] * bb[:, 0] + aa[:, 1] * bb[:, 1]
     pxy = aa[:, 0] * bb[:, 1] - aa[:, 1] * bb[:, 0]
+    sxx = [np.add.reduce(pxx[i:j]) for i, j in spans]
+    sxy = [np.add.reduce(pxy[i:j]) for i, j in spans]
+    return _poses(ca, cb, sxx, sxy)
+
+
+def _poses(ca: F64, cb: F64, sxx: F64 | list[float], sxy: F64 | list[float]) -> list[Pose]:
+    """`fit_many`'s transforms from its centroids (R, 2) and cross sums (R,)."""
     out: list[Pose] = []
-    for r, (i, j) in enumerate(spans):
-        yaw = math.atan2(float(np.add.reduce(pxy[i:j])), float(np.add.reduce(pxx[i:j])))
+    for r in range(len(ca)):
+        yaw = math.atan2(float(sxy[r]), float(sxx[r]))
         c, s = math.cos(yaw), math.sin(yaw)
         a0, b0 = ca[r], cb[r]
         out.append((b0[0] - (c * a0[0] - s * a0[1]), b0[1] - (s * a0[0] + c * a0[1]), yaw))
@@ -242,7 +254,11 @@ def icp_from(src: F64, dst: F64, starts: list[Pose], iterations: int, trim: floa
     does not fit); a phase ends early once a step moves the pose less than 1e-4 (m + rad), a
     refinement with fewer than 3 pairs where it is. The share: of ``src`` points within
     ``inlier_m`` of a ``dst`` point at the final pose."""
-    near = Nearest(dst, len(src), len(starts))
+    near: Nearest | _icp_kernels.GridNearest
+    if _icp_kernels.KERNEL == "numba" and len(dst) > K:
+        near = _icp_kernels.GridNearest(dst)
+    else:
+        near = Nearest(dst, len(src), len(starts))
     keep = max(3, round(trim * len(src)))
     table = _Table(len(starts) * (2 * iterations + 1), len(src))  # no start sees more poses
     stepped: dict[tuple[int, bytes], tuple[Pose, bool] | None] = {}  # (phase, pose) -> step
@@ -273,8 +289,8 @@ def icp_from(src: F64, dst: F64, starts: list[Pose], iterations: int, trim: floa
     return [(r.share, r.pose) for r in runs]
 
 
-def _look_up(near: Nearest, table: _Table, src: F64, runs: list[_Start], slots: list[int]
-             ) -> None:
+def _look_up(near: Nearest | _icp_kernels.GridNearest, table: _Table, src: F64,
+             runs: list[_Start], slots: list[int]) -> None:
     """Look up, in one query, the poses of ``runs`` (starts ``slots``) not in ``table``."""
     todo: dict[bytes, tuple[int, Pose]] = {}
     for run, slot in zip(runs, slots, strict=True):
@@ -317,8 +333,12 @@ def _steps(src: F64, dst: F64, table: _Table, todo: list[tuple[int, Pose, bool]]
         counts += [c for c in n if c >= 3]
     out: list[tuple[Pose, bool] | None] = [None] * len(todo)
     if fitted:
-        fits = fit_many(np.take(src, np.concatenate(sel), axis=0),
-                        np.take(dst, np.concatenate(pair), axis=0), counts)
+        if _icp_kernels.KERNEL == "numba":
+            fits = _poses(*_icp_kernels.fit_sums(src, dst, np.concatenate(sel),
+                                                 np.concatenate(pair), counts))
+        else:
+            fits = fit_many(np.take(src, np.concatenate(sel), axis=0),
+                            np.take(dst, np.concatenate(pair), axis=0), counts)
         for r, new in zip(fitted, fits, strict=True):
             pose = todo[r][1]
             step = math.hypot(new[0] - pose[0], new[1] - pose[1]) + abs(wrap(new[2] - pose[2]))

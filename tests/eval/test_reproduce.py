@@ -44,21 +44,37 @@ def test_a_run_of_another_configuration_is_moved_aside_not_resumed(tmp_path: Pat
     assert json.loads((folder / "run.json").read_text())["key"] != body["key"]
 
 
-def test_one_pool_refuses_two_runs_its_rows_could_not_tell_apart(tmp_path: Path) -> None:
-    """A row finds its run folder by (method, suite): the route and the image-goal run of
-    one method on one suite must go through separate calls (it once sent one setting's rows
-    into the other's ledger)."""
-    import pytest
+def test_one_pool_sends_each_row_to_the_run_of_its_task(tmp_path: Path) -> None:
+    """The route and the image-goal run of one method on one suite share one call: each
+    row lands in the ledger of the run whose task it answers (rows routed by (method,
+    suite) once sent one setting's rows into the other's ledger, where they were dropped
+    as duplicates)."""
+    from wavego.eval.harness import run_prepared
 
+    episodes, sha = load_suite("id", 2)
+    runs = [prepare("action_only", episodes, tmp_path / setting, episodes_sha256=sha,
+                    max_sim_s=0.3, setting=setting) for setting in ("route", "image")]
+    run_prepared(runs, workers=1)
+    for run in runs:
+        rows = run.folder.rows(run.ids)
+        assert [r["episode_id"] for r in rows] == run.ids
+        for row in rows:  # the row is the one its own episode folder's result gives
+            result = json.loads((run.folder.episode_dir(row["episode_id"])
+                                 / "result.json").read_text())
+            assert row["wall_s"] == result["wall_s"]
+            assert result["config"]["setting"] == run.folder.root.name
+
+
+def test_one_pool_refuses_two_runs_into_one_folder(tmp_path: Path) -> None:
     from wavego.errors import ConfigError
     from wavego.eval.harness import PreparedRun, run_prepared
     from wavego.eval.runs import RunFolder
 
-    runs = [PreparedRun("wavego", "id", RunFolder(tmp_path / name, {}), ["id-0000"], [], 0)
-            for name in ("route", "image")]
+    runs = [PreparedRun("wavego", "id", RunFolder(tmp_path / "same", {}), ["id-0000"], [], 0)
+            for _ in range(2)]
     with pytest.raises(ConfigError) as info:
         run_prepared(runs)
-    assert info.value.field == "runs" and info.value.value == ("wavego", "id")
+    assert info.value.field == "runs" and info.value.value == str((tmp_path / "same").resolve())
     run_prepared(runs[:1])  # one of them alone is fine (nothing to run)
 
 
@@ -81,3 +97,15 @@ def test_the_header_names_the_commit_the_run_started_from() -> None:
     moved = rp._header(res, True, 2, "process", "wavego reproduce --quick", before)
     assert f"Commit {'0' * 40} at the start of the run, working tree clean" in moved
     assert f"(at its end: commit {now['commit']}" in moved
+
+
+def test_the_pool_starts_with_the_episodes_that_run_to_their_timeout() -> None:
+    """Image-goal and NWM + CEM tasks first, the rest in the order given."""
+    from wavego.eval.backends import Task
+    from wavego.eval.harness import _longest_first
+
+    tasks = [Task(m, {"id": f"e{i}"}, f"/o/{i}", setting=s) for i, (m, s) in enumerate(
+        [("wavego", "route"), ("nwm_cem", "route"), ("fixed4", "route"),
+         ("wavego", "image"), ("oracle", "route")])]
+    assert [t.out_dir for t in _longest_first(tasks)] == ["/o/1", "/o/3", "/o/0", "/o/2",
+                                                          "/o/4"]

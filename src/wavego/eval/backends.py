@@ -31,6 +31,7 @@ from wavego.sim.episodes import spec_from_dict
 
 BACKENDS: tuple[str, ...] = ("process", "ray")
 OnRow = Callable[[dict[str, Any]], None]
+OnTaskRow = Callable[["Task", dict[str, Any]], None]  # the task and its row
 
 
 @dataclass(frozen=True)
@@ -84,6 +85,13 @@ def default_workers() -> int:
 def run_tasks(tasks: Iterable[Task], on_row: OnRow, backend: str = "process",
               workers: int | None = None, address: str | None = None) -> None:
     """Run ``tasks``, calling ``on_row`` (in this process) once per finished task."""
+    run_task_rows(tasks, lambda _task, row: on_row(row), backend, workers, address)
+
+
+def run_task_rows(tasks: Iterable[Task], on_result: OnTaskRow, backend: str = "process",
+                  workers: int | None = None, address: str | None = None) -> None:
+    """`run_tasks`, calling ``on_result(task, row)``: which task a row answers, for callers
+    whose rows alone would not tell (one method on one suite in two settings)."""
     todo = list(tasks)
     n = default_workers() if workers is None else workers
     if n < 1:
@@ -93,31 +101,33 @@ def run_tasks(tasks: Iterable[Task], on_row: OnRow, backend: str = "process",
     if not todo:
         return
     if backend == "ray":
-        _run_ray(todo, on_row, n, address)
+        _run_ray(todo, on_result, n, address)
     elif n == 1:
         for task in todo:
-            on_row(run_task(task))
+            on_result(task, run_task(task))
     else:
-        _run_pool(todo, on_row, n)
+        _run_pool(todo, on_result, n)
 
 
-def _run_pool(tasks: list[Task], on_row: OnRow, workers: int) -> None:
+def _run_pool(tasks: list[Task], on_result: OnTaskRow, workers: int) -> None:
     ctx = get_context("spawn")
     with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx,
                              initializer=_init_worker) as pool:
-        pending: set[Future[dict[str, Any]]] = {pool.submit(run_task, t) for t in tasks}
+        pending: dict[Future[dict[str, Any]], Task] = {pool.submit(run_task, t): t
+                                                       for t in tasks}
         try:
             while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in done:
-                    on_row(fut.result())
+                    on_result(pending.pop(fut), fut.result())
         except BaseException:
             for fut in pending:
                 fut.cancel()
             raise
 
 
-def _run_ray(tasks: list[Task], on_row: OnRow, workers: int, address: str | None) -> None:
+def _run_ray(tasks: list[Task], on_result: OnTaskRow, workers: int, address: str | None
+             ) -> None:
     try:
         import ray
     except ImportError as err:
@@ -132,12 +142,12 @@ def _run_ray(tasks: list[Task], on_row: OnRow, workers: int, address: str | None
         started = True
     try:
         remote = ray.remote(num_cpus=1, max_retries=2)(_ray_task)
-        refs = {remote.remote(dataclasses.asdict(t)): t.episode_id for t in tasks}
+        refs = {remote.remote(dataclasses.asdict(t)): t for t in tasks}
         pending = list(refs)
         while pending:
             ready, pending = ray.wait(pending, num_returns=1)
             for ref in ready:
-                on_row(ray.get(ref))
+                on_result(refs[ref], ray.get(ref))
     finally:
         if started:
             ray.shutdown()

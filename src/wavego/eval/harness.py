@@ -19,7 +19,7 @@ from tqdm import tqdm
 
 from wavego.assembly import method_config
 from wavego.errors import ConfigError
-from wavego.eval.backends import Task, run_tasks
+from wavego.eval.backends import Task, run_task_rows
 from wavego.eval.metrics import aggregate
 from wavego.eval.runs import RunFolder, run_manifest
 from wavego.eval.stats import bootstrap_ci
@@ -76,23 +76,34 @@ def finish(run: PreparedRun, n_boot: int = 1000) -> list[dict[str, Any]]:
 def run_prepared(runs: Sequence[PreparedRun], *, workers: int | None = None,
                  backend: str = "process", address: str | None = None,
                  bar: Any = None) -> None:
-    """All tasks of ``runs`` through one pool; each row goes to its own run folder, found
-    by its (method, suite): two runs with the same pair (e.g. one method on one suite in
-    two settings) need two calls, and sharing one is refused before anything runs."""
-    by_key = {(r.method, r.suite): r for r in runs}
-    if len(by_key) != len(runs):
-        pairs = [(r.method, r.suite) for r in runs]
-        dup = next(k for k in pairs if pairs.count(k) > 1)
-        raise ConfigError("runs", dup, "two runs of one method on one suite in one call: "
-                          "their rows could not be told apart")
+    """All tasks of ``runs`` through one pool, longest first (`_longest_first`); each row
+    goes to the run folder of the task it answers (one method on one suite in two settings
+    shares one call). Two runs of one folder are refused before anything runs."""
+    folders = [str(r.folder.root.resolve()) for r in runs]
+    if len(set(folders)) != len(folders):
+        dup = next(f for f in folders if folders.count(f) > 1)
+        raise ConfigError("runs", dup, "two runs into one run folder in one call")
+    by_dir = {t.out_dir: r for r in runs for t in r.tasks}
 
-    def on_row(row: dict[str, Any]) -> None:
-        by_key[(str(row["method"]), str(row["suite"]))].folder.append(row)
+    def on_result(task: Task, row: dict[str, Any]) -> None:
+        by_dir[task.out_dir].folder.append(row)
         if bar is not None:
             bar.update(1)
 
-    tasks = [t for r in runs for t in r.tasks]
-    run_tasks(tasks, on_row, backend=backend, workers=workers, address=address)
+    tasks = _longest_first([t for r in runs for t in r.tasks])
+    run_task_rows(tasks, on_result, backend=backend, workers=workers, address=address)
+
+
+# methods whose episodes run to their timeout (NWM + CEM scores 0 %, docs/baselines.md)
+_LONG_METHODS = frozenset({"nwm_cem"})
+
+
+def _longest_first(tasks: list[Task]) -> list[Task]:
+    """Tasks expected to take longest first — the image-goal setting's and NWM + CEM's run
+    to their timeout — so that a pool does not end on one long episode while the other
+    workers idle; otherwise in the given order. Every task's row is the same in any order."""
+    return sorted(tasks, key=lambda t: 0 if t.setting == "image" or t.method in _LONG_METHODS
+                  else 1)
 
 
 def evaluate(method: str, episodes: Sequence[EpisodeSpec], out: str | Path, *,

@@ -19,6 +19,7 @@ import shutil
 import time
 import warnings
 from dataclasses import asdict, dataclass
+from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -29,11 +30,17 @@ from wavego import paths
 from wavego._atomic import sha256_file, write_json, write_text
 from wavego.assembly import ABLATIONS, EVAL_SUITES, MAIN_METHODS, method_config
 from wavego.errors import ConfigError
+from wavego.eval.backends import _init_worker
 from wavego.eval.harness import PreparedRun, finish, prepare, run_prepared
 from wavego.eval.long_episode import make_legs, run_long_episode
 from wavego.eval.report import CEILING, Results, write_report
 from wavego.eval.runs import StaleRunError, git_commit, read_run_json
-from wavego.eval.stopping import cancellation_probes, settling_trials, summarize_cancellation
+from wavego.eval.stopping import (
+    CancellationProbe,
+    cancellation_probes,
+    settling_trials,
+    summarize_cancellation,
+)
 from wavego.sim.episodes import SUITE_SIZE, EpisodeSpec, make_suite, read_episodes
 
 SUITE_SEED = 0
@@ -133,28 +140,30 @@ def reproduce(out: str | Path, *, quick: bool = False, sizes: Sizes | None = Non
     every = prepared + image
     total = sum(len(r.ids) for r in every)
     todo = sum(len(r.tasks) for r in every)
-    with tqdm(total=total, initial=total - todo, desc="episodes", unit="ep",
-              disable=not progress, dynamic_ncols=True) as bar:
-        t0 = time.perf_counter()
-        # one call per setting: a row finds its run folder by (method, suite)
-        for runs in (prepared, image):
-            run_prepared(runs, workers=workers, backend=backend, address=address, bar=bar)
-        timing["episodes_s"] = time.perf_counter() - t0
+    # the stopping probes and the long episode (one process each, beside the pool: they
+    # would otherwise run one after the other on one core once the episodes are done)
+    side = _SideJobs(out_p, sz, root, workers)
+    try:
+        with tqdm(total=total, initial=total - todo, desc="episodes", unit="ep",
+                  disable=not progress, dynamic_ncols=True) as bar:
+            t0 = time.perf_counter()
+            # one pool for both settings: a row finds its run folder by its task
+            run_prepared(prepared + image, workers=workers, backend=backend,
+                         address=address, bar=bar)
+            timing["episodes_s"] = time.perf_counter() - t0
+    except BaseException:
+        side.close()
+        raise
     timing["episodes_run"] = float(todo)
     timing["episodes_resumed"] = float(total - todo)
     rows = {(r.suite, r.method): finish(r, sz.n_boot) for r in prepared}
     image_rows = {(r.suite, r.method): finish(r, sz.n_boot) for r in image}
 
     t0 = time.perf_counter()
-    settle = [s.to_dict() for s in settling_trials()]
-    probes = cancellation_probes(sz.probes)
-    timing["probes_s"] = time.perf_counter() - t0
-    write_json(out_p / "stopping.json", {"settling": settle,
-                                         "cancellation": [p.to_dict() for p in probes]})
-
-    t0 = time.perf_counter()
-    long = _long(out_p, sz, root)
-    timing["long_episode_s"] = time.perf_counter() - t0
+    (settle, cancellation, timing["probes_s"]), (long, timing["long_episode_s"]) = side.wait()
+    timing["side_wait_s"] = time.perf_counter() - t0  # after the episodes, waiting on them
+    probes = [CancellationProbe.from_dict(p) for p in cancellation]
+    write_json(out_p / "stopping.json", {"settling": settle, "cancellation": cancellation})
 
     calib = find_calibration(root)
     calib_link = None
@@ -167,8 +176,7 @@ def reproduce(out: str | Path, *, quick: bool = False, sizes: Sizes | None = Non
             reliability.append(png.name)
     timing["total_s"] = time.perf_counter() - t_start
     timing["load_avg_end"] = os.getloadavg()[0]  # 1-min load: was the machine shared?
-    res = Results(rows=rows, not_run=not_run, settling=settle,
-                  cancellation=[p.to_dict() for p in probes],
+    res = Results(rows=rows, not_run=not_run, settling=settle, cancellation=cancellation,
                   cancellation_summary=summarize_cancellation(probes), long_episode=long,
                   calibration=calib_link, sizes={**asdict(sz), "probes": sz.probes},
                   timing=timing, n_boot=sz.n_boot, image_rows=image_rows)
@@ -200,6 +208,57 @@ def _prepare(method: str, episodes: list[EpisodeSpec], folder: Path, root: str |
                       f"changed); moved to {aside.name}, running afresh", stacklevel=2)
         return prepare(method, episodes, folder, root=root, episodes_sha256=sha,
                        setting=setting)
+
+
+def _stopping(n_probes: int) -> tuple[list[dict[str, Any]], list[dict[str, Any]], float]:
+    """The settling trials and the cancellation probes (as dicts) and the seconds they
+    took."""
+    t0 = time.perf_counter()
+    settle = [s.to_dict() for s in settling_trials()]
+    probes = [p.to_dict() for p in cancellation_probes(n_probes)]
+    return settle, probes, time.perf_counter() - t0
+
+
+def _long_timed(out: Path, sz: Sizes, root: str | Path) -> tuple[dict[str, Any], float]:
+    t0 = time.perf_counter()
+    return _long(out, sz, root), time.perf_counter() - t0
+
+
+class _SideJobs:
+    """`_stopping` and `_long_timed` in a process of their own each (``workers`` 1: here,
+    when waited for). Both are functions of their arguments alone: the same answers
+    wherever they run. `close` ends the processes at once (a run that failed or was
+    interrupted does not wait for them)."""
+
+    def __init__(self, out: Path, sz: Sizes, root: str | Path, workers: int | None) -> None:
+        self._args = (out, sz, root)
+        self._pool: Any = None
+        self._jobs: list[Any] = []
+        if workers != 1:
+            self._pool = get_context("spawn").Pool(2, initializer=_init_worker)
+            self._jobs = [self._pool.apply_async(_stopping, (sz.probes,)),
+                          self._pool.apply_async(_long_timed, (out, sz, root))]
+
+    def wait(self) -> tuple[tuple[list[dict[str, Any]], list[dict[str, Any]], float],
+                            tuple[dict[str, Any], float]]:
+        out, sz, root = self._args
+        if self._pool is None:
+            return _stopping(sz.probes), _long_timed(out, sz, root)
+        try:
+            done = self._jobs[0].get(), self._jobs[1].get()
+        except BaseException:
+            self.close()
+            raise
+        self._pool.close()
+        self._pool.join()
+        self._pool = None
+        return done
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+            self._pool = None
 
 
 def _long(out: Path, sz: Sizes, root: str | Path) -> dict[str, Any]:
@@ -294,6 +353,8 @@ def _header(res: Results, quick: bool, workers: int | None, backend: str, argv: 
            if rate else "")
         + f"; probes {t.get('probes_s', 0):.0f} s; long episode "
         f"{t.get('long_episode_s', 0):.0f} s"
+        + (f" (both beside the episodes, one process each; {t['side_wait_s']:.0f} s waited "
+           "for them after the episodes)" if "side_wait_s" in t else "")
         + (f"; 1-min load average {t['load_avg_start']:.1f} before the run and "
            f"{t['load_avg_end']:.1f} at its end on {os.cpu_count()} cores" if "load_avg_start" in t
            else "") + ".", "",

@@ -129,6 +129,11 @@ class CancellationProbe:
                 "delay_s": self.delay_s, "response": self.response,
                 "pending_steps": self.pending_steps, "preempted": self.preempted}
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> CancellationProbe:
+        """The probe `to_dict` wrote."""
+        return cls(**d)
+
 
 def cancellation_probe(k: int, interruption: bool, offset_s: float,
                        config: SimConfig | None = None) -> CancellationProbe:

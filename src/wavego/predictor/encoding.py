@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -39,6 +40,9 @@ from wavego.types import Observation
 FRAME_DTYPES: dict[str, str] = {"rgb": "uint8", "depth": "float16", "lidar": "float16",
                                 "proprio": "float32", "mode": "int8", "transition": "uint8",
                                 "stamps": "float64", "time": "float64"}
+# the same as numpy dtypes: a record's check compares dtypes, not their names (a name is
+# formatted anew on every call, 40 % of a run-time history's cost)
+_FRAME_NP_DTYPES: dict[str, np.dtype[Any]] = {k: np.dtype(v) for k, v in FRAME_DTYPES.items()}
 # the context part of a sample, in the model's input order (`ModelInputs` fields)
 CONTEXT_FIELDS: tuple[str, ...] = ("rgb", "depth", "lidar", "proprio", "mode_hist",
                                    "past_actions", "goal_rgb", "language", "has_language",
@@ -64,11 +68,11 @@ class FrameRecord:
     time: np.ndarray  # float64 () delivery time
 
     def __post_init__(self) -> None:
-        for name, dtype in FRAME_DTYPES.items():
+        for name, dtype in _FRAME_NP_DTYPES.items():
             arr = getattr(self, name)
-            if not isinstance(arr, np.ndarray) or str(arr.dtype) != dtype:
+            if not isinstance(arr, np.ndarray) or arr.dtype != dtype:
                 raise ShapeError(name, getattr(arr, "dtype", type(arr).__name__),
-                                 f"a stored frame's {name} is {dtype}")
+                                 f"a stored frame's {name} is {FRAME_DTYPES[name]}")
         if self.proprio.shape != (PROPRIO_DIM,):
             raise ShapeError("proprio", self.proprio.shape, f"must be ({PROPRIO_DIM},)")
 

@@ -106,3 +106,49 @@ def test_squeezing_past_it_never_walks_into_the_robot() -> None:
         closest = min(closest, (robot[0] - HL) - (mv.position_at(t)[0] + 0.2))
     assert -1e-9 < closest < cfg.gap  # closer than its comfort gap, never touching
     assert mv.position_at(t)[0] > 0.5  # it did walk on up to the robot
+
+
+def test_the_far_away_shortcut_gives_the_sampled_answer(monkeypatch: pytest.MonkeyPatch
+                                                         ) -> None:
+    """`_in_way` answers "no" without sampling when the mover is too far to reach the
+    footprint within its lookahead: on random movers (ping-pong and loops, late starts,
+    reversed clocks) and a robot wandering near and far from their paths, every answer
+    and every mover state is the sampled loop's."""
+    import numpy as np
+
+    from wavego.sim import yielding
+
+    rng = np.random.default_rng(0)
+    shipped = yielding._FAR_MARGIN
+    answers = {True: 0, False: 0}
+    yields = 0
+    for trial in range(40):
+        pts = tuple((float(x), float(y)) for x, y in rng.uniform(-4.0, 4.0, (3, 2)))
+        base = MovingObstacle(radius=0.2, height=1.0, rgba=(1.0, 0.0, 0.0, 1.0),
+                              waypoints=pts, speed=float(rng.uniform(0.3, 1.5)),
+                              start_time=float(rng.choice([0.0, 1.5])),
+                              ping_pong=bool(trial % 2))
+        cfg = YieldConfig(enabled=True, patience=float(rng.uniform(0.5, 2.0)))
+        fast, slow = YieldingMover(base, cfg), YieldingMover(base, cfg)
+        robot = np.array([*rng.uniform(-4.0, 4.0, 2), rng.uniform(-3.0, 3.0)])
+        t = 0.0
+        for _ in range(600):
+            t = round(t + 0.02, 9)
+            robot += [*rng.normal(0.0, 0.03, 2), rng.normal(0.0, 0.05)]
+            pose = (float(robot[0]), float(robot[1]), float(robot[2]))
+            s = fast._s
+            for gap, ahead in ((None, None), (0.02, 0.2)):
+                got = fast._in_way(s, pose, HL, HW, gap, ahead)
+                monkeypatch.setattr(yielding, "_FAR_MARGIN", math.inf)
+                assert slow._in_way(s, pose, HL, HW, gap, ahead) == got
+                answers[got] += 1
+                monkeypatch.setattr(yielding, "_FAR_MARGIN", shipped)
+            fast.advance(t, pose, HL, HW)
+            monkeypatch.setattr(yielding, "_FAR_MARGIN", math.inf)
+            slow.advance(t, pose, HL, HW)
+            monkeypatch.setattr(yielding, "_FAR_MARGIN", shipped)
+            assert (fast._t, fast._s, fast._dir, fast._rate, fast.yields, fast.turns,
+                    fast.insists) == (slow._t, slow._s, slow._dir, slow._rate, slow.yields,
+                                      slow.turns, slow.insists)
+        yields += fast.yields
+    assert answers[True] > 200 and answers[False] > 1000 and yields > 100  # both cases met

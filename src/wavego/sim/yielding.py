@@ -57,6 +57,7 @@ def expected_position(mover: _Positioned, t: float) -> tuple[float, float]:
 
 _SAMPLE_S = 0.1  # s between the mover's own future positions checked against the robot
 _FREED_S = 0.5  # s of walking after which a mover no longer counts as blocked
+_FAR_MARGIN = 1e-6  # m: `_in_way`'s far-away shortcut holds by this much
 
 
 @dataclass(frozen=True)
@@ -204,10 +205,18 @@ class YieldingMover:
         if math.hypot(vx, vy) < 1e-6:
             return False  # waiting at its start: nothing to yield
         x, y, yaw = pose
-        c, sn = math.cos(yaw), math.sin(yaw)
         reach = self.base.radius + (self.cfg.gap if gap is None else gap)
         ahead = self.cfg.lookahead if lookahead is None else lookahead
         n = max(1, math.ceil(ahead / _SAMPLE_S))
+        # no sample can come within reach: the mover walks at most speed × n × _SAMPLE_S
+        # from where it is (its clock runs continuously along its path, wraps included),
+        # and the footprint lies within hypot(half_length, half_width) of the robot's
+        # centre; by a margin far above the rounding, so the answer is the loop's
+        mx, my = self.base.position_at(self._wrap(s))
+        if (math.hypot(mx - x, my - y) - self.base.speed * n * _SAMPLE_S
+                - math.hypot(half_length, half_width) >= reach + _FAR_MARGIN):
+            return False
+        c, sn = math.cos(yaw), math.sin(yaw)
         for k in range(n + 1):
             mx, my = self.base.position_at(self._wrap(s + self._dir * k * _SAMPLE_S))
             bx, by = c * (mx - x) + sn * (my - y), -sn * (mx - x) + c * (my - y)

@@ -87,3 +87,28 @@ def test_tracker_compares_with_a_strictly_older_scan() -> None:
     a = tracker(moved, prediction(1.0, vx=0.0)).scalar[C["dynamic"]]
     b = tracker(moved, prediction(1.0, vx=0.0)).scalar[C["dynamic"]]  # same scan again
     assert a > 0.3 and a == b
+
+
+def test_unexplained_returns_are_those_of_the_full_distance_matrix() -> None:
+    """The k-d tree shortcut of the scene-change cue answers as the (P, Q) np.hypot matrix:
+    random clouds, lattices whose distances fall exactly on the threshold, and points whose
+    match lies at the threshold to within rounding (the tree's distance alone gets about
+    2 % of those wrong)."""
+    from wavego.risk.cues import _unexplained
+
+    rng = np.random.default_rng(0)
+    thr = 0.15
+    for trial in range(300):
+        p = rng.uniform(-3.0, 3.0, (int(rng.integers(1, 300)), 2))
+        q = p[rng.permutation(len(p))] + rng.normal(0.0, float(rng.choice([0.02, 0.15, 1.0])),
+                                                   p.shape)
+        if trial % 3 == 0:  # on a 0.05 m lattice: distances of exactly 0.15 m
+            p, q = np.round(p / 0.05) * 0.05, np.round(q / 0.05) * 0.05
+        if trial % 3 == 1:  # each point's match at the threshold, give or take an ulp:
+            a = rng.uniform(0.0, 2.0 * np.pi, len(p))  # where the tree's distance and
+            q = p + thr * np.stack([np.cos(a), np.sin(a)], axis=1)  # np.hypot disagree
+        q = q[: int(rng.integers(1, len(q) + 1))]
+        want = np.hypot(p[:, 0][:, None] - q[:, 0][None, :],
+                        p[:, 1][:, None] - q[:, 1][None, :]).min(axis=1) > thr
+        got = _unexplained(p[:, 0].copy(), p[:, 1].copy(), q[:, 0].copy(), q[:, 1].copy(), thr)
+        assert np.array_equal(got, want)

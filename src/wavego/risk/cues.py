@@ -34,6 +34,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from wavego.errors import ConfigError
 from wavego.executor.prefix import first_event
@@ -171,8 +172,26 @@ def scene_change(obs: Observation, previous: ScanMemory | None, cfg: CueConfig
     c, s = math.cos(mth), math.sin(mth)
     qx, qy = previous.px - mx, previous.py - my
     ox, oy = c * qx + s * qy, -s * qx + c * qy  # previous points in the current frame
-    d = np.hypot(px[near][:, None] - ox[None, :], py[near][:, None] - oy[None, :]).min(axis=1)
-    return float((d > cfg.dynamic_threshold).mean()), 1.0
+    return float(_unexplained(px[near], py[near], ox, oy, cfg.dynamic_threshold).mean()), 1.0
+
+
+_BORDER = 1e-9  # m: a k-d tree distance this close to the threshold is decided by np.hypot
+
+
+def _unexplained(px: F64, py: F64, ox: F64, oy: F64, threshold: float) -> np.ndarray:
+    """Whether each point (px, py) lies further than ``threshold`` from every point (ox, oy),
+    distances as ``np.hypot``: the k-d tree's nearest distance decides where it is more
+    than `_BORDER` from the threshold (it and np.hypot differ by an ulp or so), np.hypot
+    against every point where it is not (the answer of the full (P, Q) distance matrix,
+    at a fraction of its cost)."""
+    dist, _ = cKDTree(np.stack([ox, oy], axis=1)).query(
+        np.stack([px, py], axis=1), distance_upper_bound=threshold + 2 * _BORDER)
+    out: np.ndarray = dist > threshold
+    border = np.flatnonzero(np.abs(dist - threshold) <= _BORDER)
+    if len(border):
+        d = np.hypot(px[border][:, None] - ox[None, :], py[border][:, None] - oy[None, :])
+        out[border] = d.min(axis=1) > threshold
+    return out
 
 
 def node_progress(xs: F64, ys: F64, start: tuple[float, float, float],

@@ -6,9 +6,11 @@ Runs (each a resumable run folder under ``OUT/runs/<suite>/<method>``): Table ma
 (five methods × three suites), Table ablations (the seven execution rules on ``id``; ``fixed8``
 is the NavWAM-style run and ``full`` the WAVE-Go run, run once), the stopping probes, the long
 multi-goal episode, and the calibration report of the risk model (copied when present). All
-episodes of every run share one worker pool and one progress bar with ETA. Methods that cannot
-run here (checkpoint missing, predictor not built) are listed as not run. Episodes come from
-the committed ``episodes/<suite>.jsonl`` (99 each), the first N of them.
+episodes of every run, in both settings, share one worker pool and one progress bar with
+ETA; the stopping probes and the long episode run beside it, in a process each (with
+``workers=1``: here, after the episodes). Methods that cannot run here (checkpoint missing,
+predictor not built) are listed as not run. Episodes come from the committed
+``episodes/<suite>.jsonl`` (99 each), the first N of them.
 """
 
 from __future__ import annotations

@@ -98,3 +98,25 @@ def test_a_missing_episodes_file_is_a_typed_error(tmp_path: Path) -> None:
         with pytest.raises(EpisodeFileError, match="<file>") as info:
             read_episodes(path)
         assert info.value.path == str(path)
+
+
+def test_evaluate_runs_every_episode_of_a_file_unless_told_otherwise(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """An --episodes file is run whole (its first 99 once, silently); --n still cuts it, and a
+    suite still defaults to its 99."""
+    from wavego.sim.episodes import make_suite, write_episodes
+
+    path = tmp_path / "eps.jsonl"
+    write_episodes(path, make_suite("id", 101, 0))
+    got: list[int] = []
+
+    def counting(method: str, episodes: list[object], *args: object, **kwargs: object
+                 ) -> object:
+        got.append(len(episodes))
+        raise Reached
+
+    monkeypatch.setattr(evaluate_cli, "evaluate", counting)
+    for argv in (["--episodes", str(path)], ["--episodes", str(path), "--n", "3"], []):
+        with pytest.raises(Reached):
+            evaluate_cli.main(["--method", "oracle", "--out", str(tmp_path / "o"), *argv])
+    assert got == [101, 3, 99]

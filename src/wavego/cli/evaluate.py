@@ -22,14 +22,14 @@ from wavego.eval.harness import evaluate
 from wavego.eval.metrics import METRIC_KEYS, aggregate
 from wavego.eval.reproduce import load_suite
 from wavego.eval.stats import bootstrap_ci
-from wavego.sim.episodes import read_episodes
+from wavego.sim.episodes import SUITE_SIZE, read_episodes
 
 
 def check_numbers(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     """Refuse (usage error, exit 2, naming the flag and the value) a number that would
     otherwise fail only after the episodes ran (``--n-boot``, in the summary) or once the run
     folder is made or its episodes started (``--workers``, ``--max-sim-s``, ``--seed``)."""
-    if args.n < 1:
+    if args.n is not None and args.n < 1:
         p.error(f"--n must be >= 1, got {args.n}")
     if args.n_boot < 1:
         p.error(f"--n-boot must be >= 1 (bootstrap resamples), got {args.n_boot}")
@@ -46,7 +46,8 @@ def main(argv: Sequence[str]) -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--suite", default="id", choices=EVAL_SUITES)
     p.add_argument("--method", required=True, choices=tuple(METHODS))
-    p.add_argument("--n", type=int, default=99, help="first N episodes (default 99)")
+    p.add_argument("--n", type=int, default=None,
+                   help="first N episodes (default: 99 of a suite, all of an --episodes file)")
     p.add_argument("--episodes", type=Path, default=None, help="episode JSONL file")
     p.add_argument("--out", type=Path, required=True, help="run folder (resumed if present)")
     p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
@@ -61,10 +62,10 @@ def main(argv: Sequence[str]) -> int:
     args = p.parse_args(list(argv))
     check_numbers(p, args)  # before any episode is read or the run folder is made
     if args.episodes is not None:
-        episodes = read_episodes(args.episodes)[: args.n]
+        episodes = read_episodes(args.episodes)[: args.n]  # None: every one of the file
         sha: str | None = sha256_file(args.episodes)
     else:
-        episodes, sha = load_suite(args.suite, args.n)
+        episodes, sha = load_suite(args.suite, SUITE_SIZE if args.n is None else args.n)
     try:
         rows = evaluate(args.method, episodes, args.out, workers=args.workers,
                         backend=args.backend, address=args.address, seed=args.seed,

@@ -6,8 +6,9 @@ Reads each folder's ``episodes/*/result.json`` and ``audit.jsonl`` (as `wavego e
 `wavego reproduce` write them) and lists the failed episodes in which at least ``--share`` of
 the last ``--last`` audit records are ``risk_budget`` vetoes: the risk selector's K = 0, the
 robot held still, until the timeout. Per episode: the task subgoal at the end, the final
-goal distance, when the vetoes began, how many there were and their prefix-risk range.
-Prints; changes nothing.
+goal distance, when the vetoes began, how many there were, and the range of the prefix
+risk the audit records with them — R_t(1), since a rejection's offset is 0; the selector
+compared R_t(4). Prints; changes nothing.
 """
 
 from __future__ import annotations

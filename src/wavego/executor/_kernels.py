@@ -120,8 +120,9 @@ def depth_points(z: np.ndarray, stride: int, rays: tuple[F64, F64, F64], lift: f
     out_x, out_y = np.empty(size), np.empty(size)
     # the range test in the image's own dtype, as numpy compares an array with a float
     limit = z.dtype.type(max_range)
-    n = int(_numba.compiled(_depth_loops)(z, stride, ax, ay, az, lift, tilt[0], tilt[1], band[0],
-                                    band[1], limit, offset[0], offset[1], out_x, out_y))
+    n = int(_numba.compiled(_depth_loops)(z, stride, ax, ay, az, lift, tilt[0], tilt[1],
+                                          band[0], band[1], limit, offset[0], offset[1],
+                                          out_x, out_y))
     return out_x[:n], out_y[:n]
 
 

@@ -43,9 +43,7 @@ Pose = tuple[float, float, float]
 Intp = np.ndarray  # (…) np.intp
 
 K = 8  # scan points kept per view point for the certificates
-# m: how much closer a certified nearest is than any other scan point; squared, 1e-10 m²,
-# still far above the rounding of any distance here (~1e-13 m² at 12 m)
-MARGIN = 1e-5
+MARGIN = _icp_kernels.MARGIN  # m: one margin for the certificates and the compiled grid
 _CONVERGED = 1e-4  # a step moving the pose less than this ends a phase
 
 

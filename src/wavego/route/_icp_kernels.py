@@ -31,7 +31,10 @@ from wavego import _numba
 from wavego.types import F64
 
 KERNEL = "numba" if _numba.available() else "numpy"  # which implementation runs
-MARGIN = 1e-5  # m: as `_icp.MARGIN`, a nearest certified by this is cKDTree's
+# m: how much closer a certified nearest is than any other scan point (here and in
+# `_icp.Nearest`'s certificates); squared, 1e-10 m², still far above the rounding of any
+# distance here (~1e-13 m² at 12 m), so a nearest certified by it is cKDTree's
+MARGIN = 1e-5
 _SLACK = 1e-9  # m taken off a ring's distance bound: the rounding of binning a point
 _PER_CELL = 2.0  # scan points per cell of the bounding box, on average
 
@@ -51,7 +54,16 @@ class Grid:
         self.order = np.argsort(cell, kind="stable").astype(np.intp)
         self.start = np.searchsorted(cell[self.order],
                                      np.arange(self.nx * self.ny + 1)).astype(np.intp)
-        self.tree = cKDTree(dst)
+        self._dst = dst
+        self._tree: cKDTree | None = None
+
+    @property
+    def tree(self) -> cKDTree:
+        """The k-d tree of the same points, built on the first near-tie (few registrations
+        meet one)."""
+        if self._tree is None:
+            self._tree = cKDTree(self._dst)
+        return self._tree
 
 
 def nearest(grid: Grid, pts: F64) -> tuple[np.ndarray, F64]:
@@ -143,8 +155,8 @@ def fit_sums(src: F64, dst: F64, sel: np.ndarray, pair: np.ndarray, counts: list
     r = len(counts)
     ca, cb, sxx, sxy = np.empty((r, 2)), np.empty((r, 2)), np.empty(r), np.empty(r)
     total = int(ends[-1]) if r else 0
-    _numba.compiled(_fit_loops)(src, dst, sel.astype(np.intp), pair.astype(np.intp), ends,
-                                ca, cb, sxx, sxy, np.empty(total), np.empty(total),
+    _numba.compiled(_fit_loops)(src, dst, np.asarray(sel, np.intp), np.asarray(pair, np.intp),
+                                ends, ca, cb, sxx, sxy, np.empty(total), np.empty(total),
                                 np.empty(64, np.intp), np.empty(64, np.intp),
                                 np.empty(64, np.intp), np.empty(64))
     return ca, cb, sxx, sxy
@@ -176,9 +188,8 @@ def _fit_loops(src: F64, dst: F64, sel: np.ndarray, pair: np.ndarray, ends: np.n
         for which in range(2):
             v = pxx if which == 0 else pxy
             # numpy's pairwise sum of v[lo:hi], its recursion on an explicit stack
-            top, vals = 0, 0
             st_lo[0], st_n[0], st_kind[0] = lo, n, 0
-            top = 1
+            top, vals = 1, 0
             while top:
                 top -= 1
                 s_lo, s_n, kind = st_lo[top], st_n[top], st_kind[top]

@@ -2,7 +2,8 @@
 
 Compiled loops in this package (`wavego.executor._kernels`, `wavego.route._icp_kernels`)
 each keep a numpy reference that gives the same answer bit for bit, and run that reference
-where numba is not installed (the ``fast`` extra). Compilation uses no fastmath (no
+where numba is not installed (it is a dependency; a robot computer running the executor
+alone may leave it out). Compilation uses no fastmath (no
 reassociation, no fused multiply-adds) and caches on disk next to the source file where that
 is writable, so only the first call on a machine compiles (seconds).
 """

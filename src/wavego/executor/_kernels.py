@@ -12,10 +12,10 @@ multiply-adds):
 * `depth_points` — the obstacle points of a depth frame in one pass (the reference is
   `DepthObstacles._compute_numpy`), its range test in the image's float32 as numpy does it.
 
-The loops run where numba is installed (the ``fast`` extra); the executor itself needs numpy
-alone (a robot computer without numba runs the references). Numba is neither imported nor
-run at import time: the first call compiles (seconds) or loads the on-disk cache next to
-this file where that is writable.
+The loops run where numba is installed (a dependency of the package); the executor itself
+needs numpy alone (a robot computer without numba runs the references). Numba is neither
+imported nor run at import time: the first call compiles (seconds) or loads the on-disk
+cache next to this file where that is writable.
 """
 
 from __future__ import annotations

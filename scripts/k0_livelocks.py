@@ -8,7 +8,9 @@ the last ``--last`` audit records are ``risk_budget`` vetoes: the risk selector'
 robot held still, until the timeout. Per episode: the task subgoal at the end, the final
 goal distance, when the vetoes began, how many there were, and the range of the prefix
 risk the audit records with them — R_t(1), since a rejection's offset is 0; the selector
-compared R_t(4). Prints; changes nothing.
+compared R_t(4). Also counts the episodes in which the executor broke such a run with a
+clearing move (``clearing move (risk_budget)``, docs/executor.md) and how many of them
+succeeded. Prints; changes nothing.
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ import argparse
 import json
 from pathlib import Path
 from typing import Any
+
+RISK_MOVE = "clearing move (risk_budget)"  # the executor's move after K = 0 refusals
 
 
 def _records(path: Path) -> list[dict[str, Any]]:
@@ -53,15 +57,20 @@ def main() -> None:
                    help="share of them that are risk_budget vetoes (0.8)")
     args = p.parse_args()
     for run in args.runs:
-        found, failed = [], 0
+        found, failed, moved, moved_ok = [], 0, 0, 0
         for res in sorted(run.glob("episodes/*/result.json")):
             result = json.loads(res.read_text(encoding="utf-8"))
-            failed += not result["metrics"]["success"]
-            hit = livelock(result, _records(res.with_name("audit.jsonl")), args.last,
-                           args.share)
+            ok = bool(result["metrics"]["success"])
+            failed += not ok
+            audit = _records(res.with_name("audit.jsonl"))
+            if any(a.get("note") == RISK_MOVE for a in audit):
+                moved += 1
+                moved_ok += ok
+            hit = livelock(result, audit, args.last, args.share)
             if hit is not None:
                 found.append(hit)
-        print(f"{run}: {len(found)} of {failed} failures end in a K = 0 livelock")
+        print(f"{run}: {len(found)} of {failed} failures end in a K = 0 livelock; "
+              f"{moved} episodes had a risk-refusal clearing move ({moved_ok} succeeded)")
         for hit in found:
             print("  " + json.dumps(hit))
 

@@ -124,3 +124,59 @@ def test_a_retry_move_backs_off_when_ahead_is_blocked() -> None:
     assert abs(abs(plan.drive[0]) * plan.duration - 0.3) < 1e-9
     assert plan_retry_move(0.3, lambda drive, s: False, DEFAULT_ROBOT.limits[Mode.CROUCH],
                            cfg) is None
+
+
+class _NearRisk:
+    """A stand-in risk model: every step risky (0.2) while a LiDAR return lies within
+    ``near`` m of the body centre, else safe (0.0)."""
+
+    def __init__(self, near: float) -> None:
+        self.near = near
+
+    def step_risk(self, observation, prediction) -> np.ndarray:  # type: ignore[no-untyped-def]
+        close = bool((np.asarray(observation.lidar) < self.near).any())
+        return np.full(prediction.horizon, 0.2 if close else 0.0)
+
+
+def _risk_runtime(backoff: BackoffConfig = CFG, near: float = HL + 0.06) -> Runtime:
+    from wavego.executor import RiskBudgetK
+
+    return Runtime(predictor=ConstPredictor((0.0, 0.0, 0.5)), risk=_NearRisk(near),
+                   selector=RiskBudgetK(0.05), goal_image=goal_image(),
+                   task_state=initial_task_state(None), config=RuntimeConfig(backoff=backoff))
+
+
+def test_a_still_robot_the_risk_budget_keeps_refusing_next_to_a_wall_is_moved_away() -> None:
+    """K = 0 means stop and re-sense; a robot standing 2 cm from a wall re-senses the same
+    scene and is refused for ever. After `risk_refusals` refusals in a row the executor backs
+    it off (audited as its own drive), and the next rollout is accepted."""
+    bot = PointBot(obstacles=[Disc(0.5 + HL + 0.02, 0.0, 0.5)])
+    rt = _risk_runtime()
+    drive_plant(rt, bot, 200)
+    recs = rt.audit.records  # type: ignore[attr-defined]
+    refusals = [r for r in recs if r.rejected and r.veto is VetoCode.RISK_BUDGET]
+    moves = [r for r in recs if r.note == "clearing move (risk_budget)"]
+    assert len(refusals) == CFG.risk_refusals and len(moves) == 1
+    assert moves[0].seq > refusals[-1].seq and moves[0].a_exec[0] < 0
+    assert bot.x < -0.05 and rt.counters.predictions_used >= 1  # moved away, then drove
+
+
+def test_a_refused_robot_in_the_open_keeps_waiting() -> None:
+    # risky everywhere (a mover passing, say) with nothing within risk_gap: no move is made
+    bot = PointBot(obstacles=[Disc(2.0, 0.0, 0.3)])
+    rt = _risk_runtime(near=10.0)  # always risky
+    drive_plant(rt, bot, 200)
+    assert rt.counters.clearing_moves == 0 and rt.counters.k_selected[0] > CFG.risk_refusals
+    assert abs(bot.x) < 1e-9
+
+
+def test_risk_refusal_moves_follow_the_backoff_switch_and_count() -> None:
+    bot = PointBot(obstacles=[Disc(0.5 + HL + 0.02, 0.0, 0.5)])
+    rt = _risk_runtime(BackoffConfig(enabled=False))
+    drive_plant(rt, bot, 200)
+    assert rt.counters.clearing_moves == 0 and abs(bot.x) < 1e-9
+    bot2 = PointBot(obstacles=[Disc(0.5 + HL + 0.02, 0.0, 0.5)])
+    rt2 = _risk_runtime(BackoffConfig(risk_refusals=12))
+    drive_plant(rt2, bot2, 300)
+    recs = rt2.audit.records  # type: ignore[attr-defined]
+    assert sum(r.rejected and r.veto is VetoCode.RISK_BUDGET for r in recs) == 12

@@ -154,6 +154,10 @@ class BackoffConfig:
     gate_extra: float = 0.02  # m beyond the gate's free ring that a clearing move aims for
     boxed_cancels: int = 3  # clearance/e-stop cancels in a row, no step completed: boxed in
     boxed_gain: float = 0.05  # m a boxed-in robot widens its smallest gap by
+    # K = 0 (risk budget) this many times in a row with the robot still: re-sensing in place
+    # changes nothing, so a robot nearer than ``risk_gap`` to a return is moved away first
+    risk_refusals: int = 5
+    risk_gap: float = 0.15  # m of free ring a risk-refused clearing move aims for
 
     def __post_init__(self) -> None:
         _check_positive(self)

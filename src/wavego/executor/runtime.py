@@ -150,6 +150,7 @@ class Runtime:
         self._confirm: Confirmation | None = None
         self._clearing: _Clearing | None = None
         self._boxed = 0  # clearance/e-stop cancels in a row with no command step completed
+        self._refusals = 0  # risk-budget K = 0 selections in a row with the robot still
         self._stale_noted = False  # a stale_sensing hold was recorded since the last request
         self._renew: tuple[float, float] | None = None
         self._configured_at = -math.inf
@@ -390,6 +391,16 @@ class Runtime:
 
     # ------------------------------------------------------------ clearing moves
 
+    def _note_refusal(self, obs: Observation, veto: VetoCode) -> None:
+        """Count K = 0 risk refusals of a still robot; after `BackoffConfig.risk_refusals` in
+        a row, move it away from a return nearer than ``risk_gap`` (none: it keeps waiting)."""
+        cfg = self.config.backoff
+        still = obs.proprio.planar_speed <= self.config.gate.max_speed
+        self._refusals = self._refusals + 1 if veto is VetoCode.RISK_BUDGET and still else 0
+        if self._refusals >= cfg.risk_refusals:
+            self._refusals = 0
+            self._start_clearing(obs, veto, cfg.risk_gap)
+
     def _start_clearing(self, obs: Observation, reason: VetoCode, need: float = 0.0,
                         retry: float | None = None) -> None:
         """Plan a clearing move towards a free gap of ``need`` m or, with ``retry``, straight
@@ -577,7 +588,9 @@ class Runtime:
         self.counters.k_selected[sel.k] += 1
         if sel.k == 0:
             self._refuse_rollout(obs, pred, sel, sel.veto, "K=0: stop and re-sense")
+            self._note_refusal(obs, sel.veto)
             return
+        self._refusals = 0
         self.counters.predictions_used += 1
         prop = obs.proprio
         self._prefix = _Prefix(pred, sel, build_steps(pred, sel.k, obs.mode, height, tol),

@@ -1,12 +1,13 @@
 """Clearing moves: the executor moves away from the nearest returns when a gate refuses an
-event for clearance or the robot is boxed in (wavego.executor.backoff)."""
+event for clearance, the robot is boxed in, or the risk budget keeps refusing a still robot
+(wavego.executor.backoff)."""
 
 from __future__ import annotations
 
 import numpy as np
 from pointbot import ConstPredictor, Disc, PointBot, ZeroRisk, goal_image
 
-from wavego.executor import FixedK, Runtime, RuntimeConfig, drive_plant
+from wavego.executor import FixedK, RiskBudgetK, Runtime, RuntimeConfig, drive_plant
 from wavego.executor.backoff import plan_clearing, plan_retry_move, ring_gaps
 from wavego.executor.config import BackoffConfig
 from wavego.reasoner import initial_task_state
@@ -139,8 +140,6 @@ class _NearRisk:
 
 
 def _risk_runtime(backoff: BackoffConfig = CFG, near: float = HL + 0.06) -> Runtime:
-    from wavego.executor import RiskBudgetK
-
     return Runtime(predictor=ConstPredictor((0.0, 0.0, 0.5)), risk=_NearRisk(near),
                    selector=RiskBudgetK(0.05), goal_image=goal_image(),
                    task_state=initial_task_state(None), config=RuntimeConfig(backoff=backoff))

@@ -1,6 +1,6 @@
 """Clearing moves: a short straight move away from the nearest returns, made by the executor.
 
-Two situations leave a robot that only ever gets the same proposal standing for ever:
+These situations leave a robot that only ever gets the same proposal standing for ever:
 
 - **a refused event**: the transition gate refuses a posture or mode change because the free
   ring around the footprint is too narrow (g^clear), e.g. a terminal crouch next to a wall. The
@@ -12,6 +12,10 @@ Two situations leave a robot that only ever gets the same proposal standing for 
   `GateConfig.retry_distance`; a predictor that only proposes the change again never moves.
   Then the clearing move is straight on (forward when the swept path is clear, else back),
   in the current mode, just far enough (`plan_retry_move`).
+- **a risk-refused still robot**: the risk budget gives K = 0 (stop and re-sense)
+  `BackoffConfig.risk_refusals` times in a row while the robot stands still, e.g. touching a
+  wall: re-sensing the same scene gives the same rollout and the same refusal. A robot nearer
+  than `BackoffConfig.risk_gap` to a return is moved away; in the open it keeps waiting.
 
 Then the executor itself plans a clearing move: among the straight directions the current mode
 admits (a wheeled mode cannot strafe), the shortest move at a slow speed that widens the

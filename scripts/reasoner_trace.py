@@ -8,18 +8,22 @@ the goal, the route left, whether the goal node is registered to a scan and the 
 goal distance, the learned goal cue, the evidence, the subgoal and the measured speed. Prints
 every ``--every``-th record of the last ``--last`` ones and the episode's true final goal
 distance, so a registered distance can be held against the truth where the robot stopped.
-Diagnostics only: it wraps the reasoner's update method for this process and changes nothing
-on disk.
+Then every accepted node registration in order: its inlier share, node points, how far it
+moved the node from the tracker's estimate, and the node's distance. Diagnostics only: it
+wraps the reasoner's update method and the tracker's `register` for this process and changes
+nothing on disk.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import tempfile
 from pathlib import Path
 from typing import Any
 
 import wavego.reasoner.builtin as builtin
+import wavego.route.tracker as tracker
 from wavego.assembly.methods import method_config
 from wavego.eval.closed_loop import run_episode
 from wavego.sim.episodes import read_episodes
@@ -49,7 +53,19 @@ def main() -> None:
                     state.subgoal.value, round(context.observation.proprio.planar_speed, 3)))
         return state
 
+    matches: list[tuple[float, int, float, float]] = []
+    register = tracker.register
+
+    def traced_register(node_pts: Any, scan_pts: Any, estimate: Any, *rest: Any) -> Any:
+        match = register(node_pts, scan_pts, estimate, *rest)
+        if match is not None:
+            matches.append((round(match.inlier_share, 3), match.n_points,
+                            round(math.hypot(match.dx - estimate[0], match.dy - estimate[1]), 3),
+                            round(math.hypot(match.dx, match.dy), 2)))
+        return match
+
     builtin.BuiltinReasoner._update_on_route = traced  # type: ignore[method-assign]
+    tracker.register = traced_register
     with tempfile.TemporaryDirectory() as tmp:
         result = run_episode(episodes[args.id], method_config(args.method), tmp)
     m = result.metrics
@@ -59,6 +75,10 @@ def main() -> None:
           "goal cue, evidence, subgoal, speed m/s")
     for row in log[::args.every][-args.last:] + ([log[-1]] if log else []):
         print("  ", row)
+    print(f"{len(matches)} accepted registrations: inlier share, node points, shift from the "
+          "estimate m, node distance m")
+    for i, row in enumerate(matches):
+        print(f"   {i}: {row}")
 
 
 if __name__ == "__main__":

@@ -20,23 +20,26 @@ import json
 from pathlib import Path
 from typing import Any
 
+from wavego.executor.audit import ExecutionRecord, read_audit
+from wavego.types import VetoCode
 
-def classify(result: dict[str, Any], audit: list[dict[str, Any]]) -> str:
+
+def classify(result: dict[str, Any], audit: list[ExecutionRecord]) -> str:
     """The class of a failed episode (see the module doc)."""
     m = result["metrics"]
-    rejected = {a["veto"] for a in audit if a.get("rejected")}
+    rejected = {a.veto for a in audit if a.rejected}
     cancels = result.get("runtime", {}).get("cancels", {})
     d = float(m["final_goal_distance"])
-    sub = audit[-1].get("task_subgoal") if audit else None
-    jam = sum(1 for a in audit if a.get("veto") == "residual"
-              and abs(a["obs"]["measured"][0]) < 0.01 and abs(a["obs"]["measured"][2]) < 0.05)
+    sub = audit[-1].task_subgoal if audit else None
+    jam = sum(1 for a in audit if a.veto is VetoCode.RESIDUAL
+              and abs(a.obs.measured[0]) < 0.01 and abs(a.obs.measured[2]) < 0.05)
     if jam >= 5:
         return "jam"
     if d < 0.5 and m["timed_out"]:
         return f"near-goal timeout ({sub})"
     if m["collisions"] >= 3:
         return "collisions"
-    if any(str(v).startswith("gate") for v in rejected):
+    if any(v.value.startswith("gate") for v in rejected):
         return "gate refusals"
     if cancels.get("clearance", 0) + cancels.get("estop", 0) > 40:
         return "boxed in"
@@ -58,9 +61,7 @@ def main() -> None:
             result = json.loads(res.read_text(encoding="utf-8"))
             if result["metrics"]["success"]:
                 continue
-            with res.with_name("audit.jsonl").open(encoding="utf-8") as fh:
-                audit = [json.loads(line) for line in fh if line.strip()]
-            cls = classify(result, audit)
+            cls = classify(result, read_audit(res.with_name("audit.jsonl")))
             counts[cls] += 1
             rows.append((result["episode_id"], cls,
                          round(float(result["metrics"]["final_goal_distance"]), 2),

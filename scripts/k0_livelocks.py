@@ -20,30 +20,28 @@ import json
 from pathlib import Path
 from typing import Any
 
+from wavego.executor.audit import ExecutionRecord, read_audit
+from wavego.types import VetoCode
+
 RISK_MOVE = "clearing move (risk_budget)"  # the executor's move after K = 0 refusals
 
 
-def _records(path: Path) -> list[dict[str, Any]]:
-    with path.open(encoding="utf-8") as fh:
-        return [json.loads(line) for line in fh if line.strip()]
-
-
-def livelock(result: dict[str, Any], audit: list[dict[str, Any]], last: int,
+def livelock(result: dict[str, Any], audit: list[ExecutionRecord], last: int,
              share: float) -> dict[str, Any] | None:
     """The livelock's description, or None when the episode succeeded or ended otherwise."""
     if result["metrics"]["success"] or not audit:
         return None
     tail = audit[-last:]
-    if sum(a.get("veto") == "risk_budget" for a in tail) < share * len(tail):
+    if sum(a.veto is VetoCode.RISK_BUDGET for a in tail) < share * len(tail):
         return None
-    vetoes = [a for a in audit if a.get("veto") == "risk_budget"]
-    start = len(audit)  # where the closing run of risk_budget vetoes and holds began
-    while start > 0 and audit[start - 1].get("veto") in ("risk_budget", None):
+    vetoes = [a for a in audit if a.veto is VetoCode.RISK_BUDGET]
+    start = len(audit)  # where the closing run of risk_budget vetoes began
+    while start > 0 and audit[start - 1].veto is VetoCode.RISK_BUDGET:
         start -= 1
-    risks = [float(a["prefix_risk"]) for a in vetoes if a.get("prefix_risk") is not None]
-    return {"episode": result["episode_id"], "subgoal": tail[-1].get("task_subgoal"),
+    risks = [a.prefix_risk for a in vetoes if a.prefix_risk is not None]
+    return {"episode": result["episode_id"], "subgoal": tail[-1].task_subgoal,
             "final_goal_distance": round(float(result["metrics"]["final_goal_distance"]), 2),
-            "since_t": audit[start]["t"] if start < len(audit) else None,
+            "since_t": audit[start].t if start < len(audit) else None,
             "risk_budget_vetoes": len(vetoes),
             "prefix_risk": [round(min(risks), 3), round(max(risks), 3)] if risks else None}
 
@@ -62,8 +60,8 @@ def main() -> None:
             result = json.loads(res.read_text(encoding="utf-8"))
             ok = bool(result["metrics"]["success"])
             failed += not ok
-            audit = _records(res.with_name("audit.jsonl"))
-            if any(a.get("note") == RISK_MOVE for a in audit):
+            audit = read_audit(res.with_name("audit.jsonl"))
+            if any(a.note == RISK_MOVE for a in audit):
                 moved += 1
                 moved_ok += ok
             hit = livelock(result, audit, args.last, args.share)

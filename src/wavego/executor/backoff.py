@@ -36,7 +36,7 @@ import numpy as np
 
 from wavego.executor.config import BackoffConfig
 from wavego.robot_spec import ModeLimits
-from wavego.types import F64, Drive
+from wavego.types import F64, Command, Drive, VetoCode
 
 _DIRECTIONS = 8  # straight directions tried, evenly spaced, forward first
 
@@ -49,6 +49,17 @@ class ClearingPlan:
     drive: Drive
     duration: float
     gap: float
+
+
+@dataclass
+class ClearingMove:
+    """A clearing move in progress in the runtime: its plan, why it was made (the audit
+    note's reason), and once its command is first published, that command and its end."""
+
+    plan: ClearingPlan
+    reason: VetoCode
+    ends_at: float | None = None
+    command: Command | None = None
 
 
 def ring_gaps(px: F64, py: F64, half_length: float, half_width: float) -> F64:

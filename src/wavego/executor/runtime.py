@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 from wavego.errors import InvalidValue
 from wavego.executor.audit import AuditSink, MemoryAudit
-from wavego.executor.backoff import ClearingPlan, plan_clearing, plan_retry_move
+from wavego.executor.backoff import ClearingMove, plan_clearing, plan_retry_move
 from wavego.executor.checks import CheckInput, RuntimeChecks
 from wavego.executor.clearance import ClearanceChecker
 from wavego.executor.config import RuntimeConfig
@@ -101,16 +101,6 @@ class _Prefix:
     started_at: float = 0.0
 
 
-@dataclass
-class _Clearing:
-    """An executor-made clearing move in progress (`wavego.executor.backoff`)."""
-
-    plan: ClearingPlan
-    reason: VetoCode
-    ends_at: float | None = None  # set when its command is first published
-    command: Command | None = None
-
-
 class Runtime:
     """The executor: prefix selection, per-tick checks, gate, records, scheduling."""
 
@@ -148,7 +138,7 @@ class Runtime:
         self._pending: _Pending | None = None
         self._buffered: Prediction | None = None
         self._confirm: Confirmation | None = None
-        self._clearing: _Clearing | None = None
+        self._clearing: ClearingMove | None = None
         self._boxed = 0  # clearance/e-stop cancels in a row with no command step completed
         self._refusals = 0  # risk-budget K = 0 selections in a row with the robot still
         self._stale_noted = False  # a stale_sensing hold was recorded since the last request
@@ -418,9 +408,9 @@ class Runtime:
             plan = plan_clearing(geom.px, geom.py, self.robot.length / 2.0,
                                  self.robot.width / 2.0, limits, need, cfg)
         if plan is not None:
-            self._clearing = _Clearing(plan, reason)
+            self._clearing = ClearingMove(plan, reason)
 
-    def _clearing_tick(self, obs: Observation, c: _Clearing) -> Command:
+    def _clearing_tick(self, obs: Observation, c: ClearingMove) -> Command:
         """Run the clearing move under the emergency stop and the swept check; then stop
         and ask for a new prediction."""
         drive = c.plan.drive

@@ -107,3 +107,33 @@ def test_calibrate_writes_the_artifact_report_and_figures(tmp_path: Path,
     for k in (4, 8, 16):
         assert (out / f"reliability_k{k}.png").stat().st_size > 1000
         assert art.info["prefix_ece"][str(k)] < 0.15  # a learnable hazard (120 held-out records)
+
+
+def test_delta_and_theta_sweeps_run_on_their_own_episode_counts(
+        tmp_path: Path, fake: list[int], monkeypatch: pytest.MonkeyPatch) -> None:
+    import wavego.calibrate.pipeline as pl
+    from wavego.calibrate.sweep import SweepRow
+
+    calls: list[tuple[tuple[str, ...], list[str]]] = []
+
+    def fake_sweep(base: object, grid: dict[str, list[float]], episodes: list[object],
+                   out: Path, workers: int = 1, progress: bool = True) -> list[SweepRow]:
+        ids = [e.id for e in episodes]  # type: ignore[attr-defined]
+        calls.append((tuple(grid), ids))
+        return [SweepRow(sel, float(v), len(ids), 0.5, 1.0, 10.0, 5.0, 10.0, {})
+                for sel, vs in grid.items() for v in vs]
+
+    monkeypatch.setattr(pl, "run_sweep", fake_sweep)
+    rc.collect(tmp_path / "train", _cfg(episodes=6), progress=False)
+    rc.collect(tmp_path / "calib", _cfg("calib", 6), progress=False)
+    out = calibrate(CalibrateConfig(tmp_path / "train", tmp_path / "calib", tmp_path / "art",
+                                    sweep_episodes=5, theta_sweep_episodes=2), progress=False)
+    assert [c[0] for c in calls] == [("risk",), ("entropy", "uncertainty")]
+    assert len(calls[0][1]) == 5 and calls[1][1] == calls[0][1][:2]  # θ: the first 2 of δ's
+    assert "δ: 5 episodes a value, θ: 2" in (out / "calibration.md").read_text()
+    calls.clear()
+    calibrate(CalibrateConfig(tmp_path / "train", tmp_path / "calib", tmp_path / "art2",
+                              sweep_episodes=3), progress=False)
+    assert [c[0] for c in calls] == [("risk", "entropy", "uncertainty")]  # one sweep, as before
+    with pytest.raises(ConfigError, match="theta_sweep_episodes"):
+        CalibrateConfig(tmp_path, tmp_path, tmp_path, theta_sweep_episodes=0)

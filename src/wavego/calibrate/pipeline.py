@@ -55,7 +55,17 @@ class CalibrateConfig:
     workers: int = 1
     l2: float = 1.0
     sweep_dir: Path | None = None  # where the sweep's run folders go (None: a temp folder)
+    # calib episodes per θ value of the EntropyK / UncertaintyK sweeps (None: sweep_episodes);
+    # δ, the shipped method's threshold, may get more episodes than the ablation rows' θ
+    theta_sweep_episodes: int | None = None
     commands: tuple[str, ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        if self.sweep_episodes < 0:
+            raise ConfigError("sweep_episodes", self.sweep_episodes, "must be >= 0")
+        if self.theta_sweep_episodes is not None and self.theta_sweep_episodes < 1:
+            raise ConfigError("theta_sweep_episodes", self.theta_sweep_episodes,
+                              "must be >= 1 (leave it unset to use sweep_episodes)")
 
 
 def _collection_config(folder: Path) -> dict[str, object]:
@@ -189,10 +199,20 @@ def calibrate(cfg: CalibrateConfig, progress: bool = True) -> Path:
         base = RunConfig(predictor="learned", checkpoint=str(tcfg["checkpoint"]),
                          goal_head=tcfg.get("goal_head"),  # type: ignore[arg-type]
                          risk_artifact=str(out))
-        episodes = make_suite("calib", cfg.sweep_episodes, int(ccfg.get("seed", 0)))  # type: ignore[call-overload]
+        seed = int(ccfg.get("seed", 0))  # type: ignore[call-overload]
+        n_theta = cfg.sweep_episodes if cfg.theta_sweep_episodes is None else (
+            cfg.theta_sweep_episodes)
         with tempfile.TemporaryDirectory(prefix="wavego-risk-sweep-") as tmp:
             where = cfg.sweep_dir if cfg.sweep_dir is not None else Path(tmp)
-            rows = run_sweep(base, grid, episodes, where, cfg.workers, progress)
+            if n_theta == cfg.sweep_episodes:
+                rows = run_sweep(base, grid, make_suite("calib", n_theta, seed), where,
+                                 cfg.workers, progress)
+            else:  # the first n episodes of a suite do not depend on its length
+                rows = run_sweep(base, {"risk": grid.pop("risk")},
+                                 make_suite("calib", cfg.sweep_episodes, seed), where,
+                                 cfg.workers, progress)
+                rows += run_sweep(base, grid, make_suite("calib", n_theta, seed), where,
+                                  cfg.workers, progress)
         for sel, key in (("risk", "delta"), ("entropy", "entropy_threshold"),
                          ("uncertainty", "uncertainty_threshold")):
             best = choose(rows, sel)
@@ -222,6 +242,8 @@ def calibrate(cfg: CalibrateConfig, progress: bool = True) -> Path:
     rep = Report(list(cfg.commands), predictor_id, failure,
                  {d.name: _summary(d) for d in (train, calib, *tests)},
                  calib_rows, test_rows, figures, budgets, rates, rows, chosen,
-                 cfg.sweep_episodes, notes)
+                 cfg.sweep_episodes, notes,
+                 cfg.sweep_episodes if cfg.theta_sweep_episodes is None else (
+                     cfg.theta_sweep_episodes))
     write_report(out / "calibration.md", rep)
     return out

@@ -37,6 +37,7 @@ class Report:
     chosen: dict[str, float] = field(default_factory=dict)
     sweep_episodes: int = 0
     notes: list[str] = field(default_factory=list)
+    theta_sweep_episodes: int = 0  # 0: as sweep_episodes
 
 
 def _metrics_table(rows: dict[str, tuple[dict[int, Metrics], Metrics]]) -> list[str]:
@@ -115,8 +116,11 @@ def write_report(path: Path, rep: Report) -> None:
         lines.append(f"| {b.method} | {b.alpha} | {conf} | {_f(b.delta, 4)} | {b.n_units} | "
                      f"{_f(rates.get('calib-held'))} |{others}")
     if rep.sweeps:
-        lines += ["", f"## Threshold sweeps on calib ({rep.sweep_episodes} episodes, closed "
-                  "loop, interruption on)", "",
+        n_theta = rep.theta_sweep_episodes or rep.sweep_episodes
+        size = (f"{rep.sweep_episodes} episodes" if n_theta == rep.sweep_episodes else
+                f"δ: {rep.sweep_episodes} episodes a value, θ: {n_theta}")
+        lines += ["", f"## Threshold sweeps on calib ({size}, closed loop, interruption on)",
+                  "",
                   "Default per selector: highest SR; among those, values that travelled >= half "
                   "the longest path; then fewest collisions/100 m, then fewest replans per "
                   "minute.", ""]

@@ -30,6 +30,9 @@ def main(argv: Sequence[str]) -> int:
     p.add_argument("--epsilon", type=float, default=0.1, help="1 - confidence of the bound")
     p.add_argument("--sweep-episodes", type=int, default=10,
                    help="calib episodes per threshold value in the closed-loop sweeps (0: none)")
+    p.add_argument("--theta-sweep-episodes", type=int, default=None,
+                   help="calib episodes per θ value of the EntropyK / UncertaintyK sweeps "
+                        "(default: --sweep-episodes)")
     p.add_argument("--workers", type=int, default=1, help="processes for the sweep")
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(list(argv))
@@ -39,6 +42,7 @@ def main(argv: Sequence[str]) -> int:
     try:
         out = calibrate(CalibrateConfig(a.train, a.calib, a.out, tuple(a.test), a.alpha,
                                         a.epsilon, a.sweep_episodes, a.workers,
+                                        theta_sweep_episodes=a.theta_sweep_episodes,
                                         commands=(cmd,)), progress=not a.no_progress)
     except WaveGoError as exc:
         print(f"wavego calibrate: {exc}", file=sys.stderr)

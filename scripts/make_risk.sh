@@ -3,15 +3,17 @@
 # current predictor checkpoint: on-policy risk-label collections of train, calib and the three
 # test suites, then `wavego calibrate` with its closed-loop δ / θ sweeps on calib episodes.
 # Run from the repository root with the venv active. WORKERS=2 (default) uses both cores;
-# about 30 minutes on 2 idle cores (SWEEP=40). Collections live under
+# about 45 minutes on 2 idle cores (SWEEP=200, THETA_SWEEP=40). Collections live under
 # data/risk/<predictor hash>-cues<cue-list hash>/, so
 # re-running after a crash resumes them, and a retrained predictor (or a changed cue list) gets
 # fresh folders.
 set -euo pipefail
 export OMP_NUM_THREADS=1
 W=${WORKERS:-2}
-# calib episodes per threshold value of the closed-loop δ / θ sweeps (10 left δ to noise)
-SWEEP=${SWEEP:-40}
+# calib episodes per value of the closed-loop δ sweep (10 and 40 left δ to noise) and of the
+# θ sweeps of the two single-cue ablations
+SWEEP=${SWEEP:-200}
+THETA_SWEEP=${THETA_SWEEP:-40}
 CKPT=${CHECKPOINT:-checkpoints/predictor}
 OUT=${OUT:-checkpoints/risk}
 ID=$(sha256sum "$CKPT/manifest.json" | cut -c1-12)
@@ -26,4 +28,4 @@ for s in id scene_ood dynamic_ood; do
 done
 wavego calibrate --train "$D/train" --calib "$D/calib" \
   --test "$D/id" --test "$D/scene_ood" --test "$D/dynamic_ood" \
-  --sweep-episodes "$SWEEP" --workers "$W" --out "$OUT" --no-progress
+  --sweep-episodes "$SWEEP" --theta-sweep-episodes "$THETA_SWEEP" --workers "$W" --out "$OUT" --no-progress

@@ -17,6 +17,8 @@ from wavego.route.register import (
     RegisterConfig,
     register,
     scan_points,
+    spread,
+    support_spread,
     view_points,
 )
 from wavego.route.tracker import RouteTracker, relative
@@ -118,7 +120,8 @@ def test_too_little_structure_is_refused() -> None:
 
 @pytest.mark.parametrize("field,value", [("band_deg", 0.0), ("trim", 1.5), ("min_points", 0),
                                          ("search_yaw", -0.1), ("ambiguity_share", 1.0),
-                                         ("max_shift", math.nan), ("alternative_grid", 1)])
+                                         ("max_shift", math.nan), ("alternative_grid", 1),
+                                         ("movable_extent", 0.0), ("cluster_link", -1.0)])
 def test_config_errors_name_the_field(field: str, value: float) -> None:
     with pytest.raises(ConfigError, match=field):
         RegisterConfig(**{field: value})
@@ -169,6 +172,40 @@ def test_one_flat_wall_is_refused_and_an_alternative_start_escapes_a_wrong_estim
     assert register(corner, dense, far) is None
     found = register(corner, dense, far, alternatives=((0.1, 0.1, 0.0),))
     assert found is not None and math.hypot(found.dx, found.dy) < 0.02
+
+
+def _box(cx: float, cy: float, half: float = 0.15) -> np.ndarray:
+    return np.concatenate([_wall(cx - half, cy - half, cx + half, cy - half),
+                           _wall(cx - half, cy + half, cx + half, cy + half),
+                           _wall(cx - half, cy - half, cx - half, cy + half)])
+
+
+def test_a_view_pinned_by_one_small_object_moves_no_further_than_ambiguity_m() -> None:
+    """calib-0092's false goal match: a wall and one small object (a mover, seen by the teach
+    run). Along the wall only the object pins the view, and where the object stands now it
+    pulls the match 0.5 m off (as in closed loop): refused, a weak view's match further than
+    `ambiguity_m` from the estimate; the object where it was and the estimate 0.15 m off:
+    matched. A corner with the same object is not weak, a long return is structure, and
+    ``movable_extent=None`` restores the old registration."""
+    wall = _wall(1.2, -2.0, 1.2, 2.0)
+    view = np.concatenate([wall, _box(0.5, -0.6)])
+    now = np.concatenate([_wall(1.2, -3.0, 1.2, 3.0, 0.01), _box(0.5, -0.1)])  # moved 0.5 m
+    assert spread(view) >= RegisterConfig().min_spread  # the spread test lets it through ...
+    old = register(view, now, (0.0, 0.0, 0.0), RegisterConfig(movable_extent=None))
+    assert old is not None and old.dy == pytest.approx(0.5, abs=0.05) and not old.weak
+    assert support_spread(view) < RegisterConfig().min_spread  # ... without the object: a wall
+    assert register(view, now, (0.0, 0.0, 0.0)) is None
+    still = np.concatenate([_wall(1.2, -3.0, 1.2, 3.0, 0.01), _box(0.5, -0.6)])
+    near = register(view, still, (0.0, 0.15, 0.0))
+    assert near is not None and near.weak and math.hypot(near.dx, near.dy) < 0.02
+    corner = np.concatenate([wall, _wall(-1.0, 2.0, 1.2, 2.0), _box(0.5, -0.6)])
+    dense = np.concatenate([_wall(1.2, -3.0, 1.2, 2.0, 0.01), _wall(-1.0, 2.0, 1.2, 2.0, 0.01),
+                            _box(0.5, -0.6)])
+    assert support_spread(corner) >= RegisterConfig().min_spread
+    found = register(corner, dense, (0.1, 0.1, 0.0))
+    assert found is not None and math.hypot(found.dx, found.dy) < 0.02 and not found.weak
+    long_return = np.concatenate([wall, _wall(0.0, -1.0, 0.0, 0.2)])  # 1.2 m > 0.8
+    assert support_spread(long_return) == pytest.approx(spread(long_return))
 
 
 def test_near_the_goal_a_robot_that_stands_still_is_not_registered_again(

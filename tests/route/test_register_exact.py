@@ -22,7 +22,13 @@ from scipy.spatial import cKDTree
 from wavego._angles import wrap
 from wavego.route import _icp_kernels
 from wavego.route._icp import K, Nearest, icp_from
-from wavego.route.register import RegisterConfig, Registration, register, spread
+from wavego.route.register import (
+    RegisterConfig,
+    Registration,
+    register,
+    spread,
+    support_spread,
+)
 
 Pose = tuple[float, float, float]
 
@@ -106,6 +112,7 @@ def _reference_register(node: np.ndarray, scan: np.ndarray, estimate: Pose,
         return None
     if spread(node) < config.min_spread:
         return None
+    weak = support_spread(node, config) < config.min_spread
     if results is None:
         results = _reference_icp(node, scan, _starts(estimate, alternatives, config), config)
     results = sorted(results, key=lambda r: -r[0])
@@ -113,14 +120,15 @@ def _reference_register(node: np.ndarray, scan: np.ndarray, estimate: Pose,
     if best_share < config.min_inlier_share:
         return None
     seeds = (estimate, *alternatives)
-    if min(math.hypot(best[0] - e[0], best[1] - e[1]) for e in seeds) > config.max_shift:
+    shift = min(math.hypot(best[0] - e[0], best[1] - e[1]) for e in seeds)
+    if shift > config.max_shift or (weak and shift > config.ambiguity_m):
         return None
     for share, pose in results[1:]:
         if share < best_share - config.ambiguity_share:
             break
         if math.hypot(pose[0] - best[0], pose[1] - best[1]) > config.ambiguity_m:
             return None
-    return Registration(best[0], best[1], wrap(best[2]), best_share, len(node))
+    return Registration(best[0], best[1], wrap(best[2]), best_share, len(node), weak)
 
 
 # ---- random cases ----

@@ -11,8 +11,10 @@ those points are aligned with the current 360° LiDAR scan by trimmed point-to-p
 
 A match counts only when it is unambiguous: enough node points, spread across two axes (not
 one flat wall, `min_spread`), a large share of them within `inlier_m` of a scan point after
-alignment, and no alternative start that fits about as well somewhere else
-(`ambiguity_m`). The answer is the node's pose in the robot's body frame.
+alignment, within `max_shift` of an estimate — within `ambiguity_m` where only one small cluster of
+the node's points pins the view along some axis (an object that may have moved since the
+teach run, `movable_extent`) — and no alternative start that fits about as well somewhere
+else (`ambiguity_m`). The answer is the node's pose in the robot's body frame.
 
 Nearest neighbours from scipy's k-d tree (the route layer is not the executor's: `import
 wavego.executor` still needs numpy alone); the ICP itself, all starts in lock step and with
@@ -25,6 +27,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from wavego._angles import wrap
 from wavego.errors import ConfigError, ShapeError
@@ -63,10 +68,22 @@ class RegisterConfig:
     # axis). A view of one flat wall (std ~0.01 m) leaves the position along the wall free:
     # scene_ood-0097's goal view matched 0.65 m off with 99 % inliers
     min_spread: float = 0.1
+    # m: a cluster of node points (chained by gaps under `cluster_link`) no larger than this
+    # may be a movable object, seen by the teach run and moved since. A view that no longer
+    # spreads `min_spread` without one such cluster (a *weak* view: along its main surface
+    # only that object pins it) is matched only within `ambiguity_m` of an estimate.
+    # calib-0092 and -0185: goal views of a wall and one obstacle matched 0.33-0.56 m off at
+    # 83-96 % inliers, pulled 0.30-0.50 m to put the obstacle's points where it stands now;
+    # right matches of weak views moved <= 0.23 m (docs/route.md). None: no test
+    movable_extent: float | None = 0.8
+    cluster_link: float = 0.15
 
     def __post_init__(self) -> None:
-        for name in ("band_deg", "max_range", "inlier_m", "search_xy", "max_shift",
-                     "ambiguity_m", "min_spread"):
+        names = ["band_deg", "max_range", "inlier_m", "search_xy", "max_shift", "ambiguity_m",
+                 "min_spread", "cluster_link"]
+        if self.movable_extent is not None:
+            names.append("movable_extent")
+        for name in names:
             _positive(name, getattr(self, name))
         if isinstance(self.search_yaw, bool) or not isinstance(self.search_yaw, int | float) \
                 or not (math.isfinite(self.search_yaw) and self.search_yaw >= 0):
@@ -97,6 +114,9 @@ class Registration:
     dyaw: float
     inlier_share: float
     n_points: int
+    # only one small object pinned the view along some axis: the match was held to
+    # `ambiguity_m` of an estimate
+    weak: bool = False
 
 
 def view_points(depth: F32, mount: CameraMount = DEFAULT_ROBOT.camera,
@@ -147,6 +167,36 @@ def spread(pts: F64) -> float:
     return float(np.sqrt(max(float(np.linalg.eigvalsh(np.cov(pts.T))[0]), 0.0)))
 
 
+def clusters(pts: F64, link: float) -> np.ndarray:
+    """(M,) cluster label of each of ``pts``: points chained by gaps under ``link`` share
+    one."""
+    if len(pts) == 0:
+        return np.zeros(0, np.intp)
+    pairs = cKDTree(pts).query_pairs(link, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                       shape=(len(pts), len(pts)))
+    return np.asarray(connected_components(graph, directed=False)[1], np.intp)
+
+
+def support_spread(pts: F64, config: RegisterConfig = DEFAULT_REGISTER) -> float:
+    """What pins the view if any one small object has moved: the smallest `spread` of ``pts``
+    without one of its clusters no larger than ``config.movable_extent`` (2 × the largest
+    distance from its centroid); `spread` itself when there is none."""
+    out = spread(pts)
+    if config.movable_extent is None:
+        return out
+    labels = clusters(pts, config.cluster_link)
+    for c in range(int(labels.max()) + 1 if len(labels) else 0):
+        part = labels == c
+        if part.all():
+            continue
+        p = pts[part]
+        if 2.0 * float(np.sqrt(((p - p.mean(axis=0)) ** 2).sum(axis=1).max())) <= (
+                config.movable_extent):
+            out = min(out, spread(pts[~part]))
+    return out
+
+
 def register(node_pts: F64, scan_pts: F64, estimate: Pose,
              config: RegisterConfig = DEFAULT_REGISTER,
              alternatives: tuple[Pose, ...] = ()) -> Registration | None:
@@ -160,6 +210,7 @@ def register(node_pts: F64, scan_pts: F64, estimate: Pose,
         return None
     if spread(node_pts) < config.min_spread:
         return None
+    weak = support_spread(node_pts, config) < config.min_spread  # one small object pins it
     g, gy = config.search_xy, config.search_yaw
     seeds = (estimate, *alternatives)
     grid = [(ox, oy, dyaw) for dyaw in ((0.0,) if gy == 0 else (0.0, -gy, gy))
@@ -173,11 +224,12 @@ def register(node_pts: F64, scan_pts: F64, estimate: Pose,
     best_share, best = results[0]
     if best_share < config.min_inlier_share:
         return None
-    if min(math.hypot(best[0] - e[0], best[1] - e[1]) for e in seeds) > config.max_shift:
+    shift = min(math.hypot(best[0] - e[0], best[1] - e[1]) for e in seeds)
+    if shift > config.max_shift or (weak and shift > config.ambiguity_m):
         return None
     for share, pose in results[1:]:
         if share < best_share - config.ambiguity_share:
             break
         if math.hypot(pose[0] - best[0], pose[1] - best[1]) > config.ambiguity_m:
             return None
-    return Registration(best[0], best[1], wrap(best[2]), best_share, len(node_pts))
+    return Registration(best[0], best[1], wrap(best[2]), best_share, len(node_pts), weak)

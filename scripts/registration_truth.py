@@ -6,8 +6,9 @@
 Runs each episode in-process (as `wavego evaluate` does, route setting, ``--method``) and, for
 each registration the tracker accepts, writes one JSON line: the episode, the time, the node
 and whether it is the goal node, whether the tracker was near the goal, the match's inlier
-share, its node points, the spread of the node's points (`register.spread`), its shift from
-the tracker's estimate and — privileged, never seen by the agent — the match's **error**: the
+share, its node points, the spread of the node's points (`register.spread`), its shift and
+heading change from the tracker's estimate, whether the view was weak (`Registration.weak`)
+and — privileged, never seen by the agent — the match's **error**: the
 distance between the node's position in the body frame as the match says and as the truth
 says (the route's ``true_poses`` against the world's pose). Besides it, what a rule might
 use: ``support_spread`` (`register.support_spread`, the small-object test's figure, default
@@ -131,6 +132,8 @@ def main() -> None:
             "spread": round(spread(node_pts), 4),
             "support_spread": round(support(node_pts), 4),
             "shift": round(math.hypot(match.dx - estimate[0], match.dy - estimate[1]), 4),
+            "yaw_shift": round(abs(math.remainder(match.dyaw - estimate[2], math.tau)), 4),
+            "weak": bool(match.weak),
             "error": round(error, 4),
             "yaw_error": round(abs(math.remainder(match.dyaw - tyaw, math.tau)), 4),
             "axis_ratio": round(_axis_ratio(aligned, scan_pts, config.inlier_m), 4),

@@ -82,3 +82,20 @@ def test_a_folder_of_another_configuration_is_refused(tmp_path: Path) -> None:
     RunFolder.open(tmp_path, {"key": "k1", "method": "m", "suite": "id"})
     with pytest.raises(ConfigError, match="another configuration"):
         RunFolder.open(tmp_path, {"key": "k2"})
+
+
+def test_resuming_at_another_commit_is_said(tmp_path: Path) -> None:
+    """The key does not hash the code: a resume at another commit warns (and keeps the
+    folder's manifest); the same commit resumes silently."""
+    import warnings
+
+    first = {"key": "k1", "git": {"commit": "a" * 40, "dirty": False}}
+    RunFolder.open(tmp_path, first)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        RunFolder.open(tmp_path, first)
+        RunFolder.open(tmp_path, {"key": "k1", "git": {"commit": None, "dirty": None}})
+    with pytest.warns(UserWarning, match="made at commit aaaaaaaaaaaa with the code at bbbb"):
+        folder = RunFolder.open(tmp_path, {"key": "k1", "git": {"commit": "b" * 40,
+                                                                "dirty": False}})
+    assert folder.manifest["git"]["commit"] == "a" * 40

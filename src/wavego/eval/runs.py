@@ -23,6 +23,7 @@ import hashlib
 import json
 import os
 import subprocess
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -96,6 +97,18 @@ def run_manifest(method: str, suite: str, config: RunConfig, episode_ids: list[s
             **({"extra": dict(extra)} if extra else {})}
 
 
+def _warn_if_code_moved(path: Path, old: Mapping[str, Any], new: Mapping[str, Any]) -> None:
+    """The key hashes the configuration and the checkpoints, not the code: a run resumed at
+    another commit mixes episodes of two versions. Said, not refused — resuming after a crash
+    on the same code is what the folder is for. (An edited tree is not compared: run.json
+    says ``dirty``, not what the edit was.)"""
+    was, now = old.get("git") or {}, new.get("git") or {}
+    if was.get("commit") and now.get("commit") and was["commit"] != now["commit"]:
+        warnings.warn(f"{path}: resuming a run made at commit {str(was['commit'])[:12]} with "
+                      f"the code at {str(now['commit'])[:12]}; the episodes finished before "
+                      "are kept as they were", stacklevel=3)
+
+
 def child_path(root: str | Path, name: str, field: str = "id") -> Path:
     """``root / name`` where ``name`` comes from data (an episode id): refused with
     InvalidValue naming ``field`` unless it resolves to a path strictly inside ``root``
@@ -158,6 +171,7 @@ class RunFolder:
                                   f"holds a run of another configuration ({old.get('method')} "
                                   f"on {old.get('suite')}, key {str(old.get('key'))[:12]}); "
                                   "use a new --out")
+            _warn_if_code_moved(path, old, manifest)
             manifest = old
         else:
             write_json(run_json, manifest, indent=2)

@@ -104,10 +104,10 @@ def main() -> None:
     rows: list[dict[str, Any]] = []
 
     def traced_register(node_pts: Any, scan_pts: Any, estimate: Any, config: Any,
-                        others: Any = ()) -> Any:
+                        others: Any = (), weak: Any = None) -> Any:
         if args.old_support:
-            config = dataclasses.replace(config, movable_extent=None)
-        match = register(node_pts, scan_pts, estimate, config, others)
+            config, weak = dataclasses.replace(config, movable_extent=None), False
+        match = register(node_pts, scan_pts, estimate, config, others, weak)
         if match is None:
             return match
         world, route, tr = state["world"], state["route"], state["tracker"]

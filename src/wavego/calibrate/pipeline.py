@@ -67,6 +67,12 @@ class CalibrateConfig:
             raise ConfigError("theta_sweep_episodes", self.theta_sweep_episodes,
                               "must be >= 1 (leave it unset to use sweep_episodes)")
 
+    @property
+    def theta_episodes(self) -> int:
+        """Calib episodes per θ value: `theta_sweep_episodes`, else `sweep_episodes`."""
+        return (self.sweep_episodes if self.theta_sweep_episodes is None
+                else self.theta_sweep_episodes)
+
 
 def _collection_config(folder: Path) -> dict[str, object]:
     body = json.loads((folder / "index.json").read_text())
@@ -200,8 +206,7 @@ def calibrate(cfg: CalibrateConfig, progress: bool = True) -> Path:
                          goal_head=tcfg.get("goal_head"),  # type: ignore[arg-type]
                          risk_artifact=str(out))
         seed = int(ccfg.get("seed", 0))  # type: ignore[call-overload]
-        n_theta = cfg.sweep_episodes if cfg.theta_sweep_episodes is None else (
-            cfg.theta_sweep_episodes)
+        n_theta = cfg.theta_episodes
         with tempfile.TemporaryDirectory(prefix="wavego-risk-sweep-") as tmp:
             where = cfg.sweep_dir if cfg.sweep_dir is not None else Path(tmp)
             if n_theta == cfg.sweep_episodes:
@@ -242,8 +247,6 @@ def calibrate(cfg: CalibrateConfig, progress: bool = True) -> Path:
     rep = Report(list(cfg.commands), predictor_id, failure,
                  {d.name: _summary(d) for d in (train, calib, *tests)},
                  calib_rows, test_rows, figures, budgets, rates, rows, chosen,
-                 cfg.sweep_episodes, notes,
-                 cfg.sweep_episodes if cfg.theta_sweep_episodes is None else (
-                     cfg.theta_sweep_episodes))
+                 cfg.sweep_episodes, notes, cfg.theta_episodes)
     write_report(out / "calibration.md", rep)
     return out

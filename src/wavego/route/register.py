@@ -199,18 +199,22 @@ def support_spread(pts: F64, config: RegisterConfig = DEFAULT_REGISTER) -> float
 
 def register(node_pts: F64, scan_pts: F64, estimate: Pose,
              config: RegisterConfig = DEFAULT_REGISTER,
-             alternatives: tuple[Pose, ...] = ()) -> Registration | None:
+             alternatives: tuple[Pose, ...] = (), weak: bool | None = None
+             ) -> Registration | None:
     """The node's pose in the robot's body frame that aligns ``node_pts`` (its view, its own
     body frame) with ``scan_pts`` (the live scan, the robot's body frame), searched around
     ``estimate`` (the odometry's answer, a grid of starts around it) and any
     ``alternatives`` (e.g. the same node without an earlier correction, so one wrong match
     cannot lock the search in; one start each unless ``alternative_grid``); None when no
-    unambiguous match exists. ``max_shift`` is judged from the nearest of the estimates."""
+    unambiguous match exists. ``max_shift`` is judged from the nearest of the estimates.
+    ``weak``: the view's small-object test (`support_spread` < ``min_spread``) when the caller
+    already has it — it depends on the view alone, so a tracker makes it once per node."""
     if len(node_pts) < config.min_points or len(scan_pts) < config.min_points:
         return None
     if spread(node_pts) < config.min_spread:
         return None
-    weak = support_spread(node_pts, config) < config.min_spread  # one small object pins it
+    if weak is None:  # one small object pins the view along some axis
+        weak = support_spread(node_pts, config) < config.min_spread
     g, gy = config.search_xy, config.search_yaw
     seeds = (estimate, *alternatives)
     grid = [(ox, oy, dyaw) for dyaw in ((0.0,) if gy == 0 else (0.0, -gy, gy))

@@ -53,6 +53,7 @@ from wavego.route.register import (
     RegisterConfig,
     register,
     scan_points,
+    support_spread,
     view_points,
 )
 from wavego.types import F32, F64, U8, NodeRef, Observation
@@ -171,6 +172,7 @@ class RouteTracker:
         self.attempts = 0  # registrations tried
         self.matches = 0  # and accepted
         self._views: dict[int, F64] = {}
+        self._weak: dict[int, bool] = {}  # each view's small-object test (`support_spread`)
         self._last_try: Pose | None = None
         self._last_near = False  # whether the last try was near the goal
 
@@ -228,11 +230,14 @@ class RouteTracker:
         r = self.route
         node = (float(self.poses[j, 0]), float(self.poses[j, 1]), float(self.poses[j, 2]))
         if j not in self._views:
-            self._views[j] = view_points(r.depth[j], config=config)
+            view = view_points(r.depth[j], config=config)
+            self._views[j] = view
+            self._weak[j] = support_spread(view, config) < config.min_spread
         self.attempts += 1
         raw = (float(r.poses[j, 0]), float(r.poses[j, 1]), float(r.poses[j, 2]))
         others = () if self.correction == (0.0, 0.0, 0.0) else (relative(pose, raw),)
-        match = register(self._views[j], points, relative(pose, node), config, others)
+        match = register(self._views[j], points, relative(pose, node), config, others,
+                         self._weak[j])
         if match is None:
             return False
         self.matches += 1

@@ -14,9 +14,29 @@ from typing import Any, ClassVar
 
 
 class WaveGoError(Exception):
-    """Base class of every error raised by the package."""
+    """Base class of every error raised by the package.
+
+    It pickles with the arguments it was made with (not only its message, as `Exception`
+    does), so an error raised in a worker process reaches the parent as the same typed error
+    with the same message: subclasses take (field, value, reason) and the like, and the
+    default pickling would call them with the message alone and fail in the parent."""
 
     exit_code: ClassVar[int] = 1  # a runtime failure
+    _made_with: tuple[tuple[Any, ...], dict[str, Any]]
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> WaveGoError:
+        self = super().__new__(cls, *args, **kwargs)
+        self._made_with = (args, kwargs)
+        return self
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        args, kwargs = self._made_with
+        return (_remake, (type(self), args, kwargs), self.__dict__)
+
+
+def _remake(cls: type[WaveGoError], args: tuple[Any, ...], kwargs: dict[str, Any]
+            ) -> WaveGoError:
+    return cls(*args, **kwargs)
 
 
 class InvalidValue(WaveGoError, ValueError):

@@ -109,3 +109,19 @@ def test_the_pool_starts_with_the_episodes_that_run_to_their_timeout() -> None:
          ("wavego", "image"), ("oracle", "route")])]
     assert [t.out_dir for t in _longest_first(tasks)] == ["/o/1", "/o/3", "/o/0", "/o/2",
                                                           "/o/4"]
+
+
+def test_the_header_names_the_software_it_ran_on() -> None:
+    from importlib import metadata
+
+    from wavego.eval import reproduce as rp
+    from wavego.eval.report import Results
+
+    res = Results(rows={}, not_run={}, settling=[], cancellation=[], cancellation_summary=[],
+                  long_episode=None, calibration=None,
+                  sizes={"episodes": 1, "probes": 1, "goals": 1, "image_episodes": 0},
+                  n_boot=10, timing={"total_s": 1.0})
+    text = rp._header(res, True, 2, "process", "wavego reproduce --quick", rp.git_commit())
+    line = next(t for t in text.splitlines() if t.startswith("Software: "))
+    assert f"mujoco {metadata.version('mujoco')}" in line
+    assert f"numpy {metadata.version('numpy')}" in line and "CPU " in line

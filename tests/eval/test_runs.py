@@ -99,3 +99,24 @@ def test_resuming_at_another_commit_is_said(tmp_path: Path) -> None:
         folder = RunFolder.open(tmp_path, {"key": "k1", "git": {"commit": "b" * 40,
                                                                 "dirty": False}})
     assert folder.manifest["git"]["commit"] == "a" * 40
+
+
+def test_resuming_with_other_software_is_said(tmp_path: Path) -> None:
+    """The same commit on other library versions can give other outcomes: a resume with a
+    numerical library's version changed warns; a folder whose run.json names no versions, or
+    the same ones, resumes silently."""
+    import warnings
+
+    from wavego.eval.runs import software
+
+    now = software()
+    assert {"python", "numpy", "mujoco", "torch", "cpu"} <= now.keys()
+    RunFolder.open(tmp_path, {"key": "k1", "software": now})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        RunFolder.open(tmp_path, {"key": "k1", "software": now})
+        RunFolder.open(tmp_path / "old", {"key": "k1"})
+        RunFolder.open(tmp_path / "old", {"key": "k1", "software": now})
+    with pytest.warns(UserWarning, match=r"other software \(mujoco 0\.0 -> 9\.9\)"):
+        RunFolder.open(tmp_path / "b", {"key": "k1", "software": {**now, "mujoco": "0.0"}})
+        RunFolder.open(tmp_path / "b", {"key": "k1", "software": {**now, "mujoco": "9.9"}})

@@ -36,7 +36,7 @@ from wavego.eval.backends import _init_worker
 from wavego.eval.harness import PreparedRun, finish, prepare, run_prepared
 from wavego.eval.long_episode import make_legs, run_long_episode
 from wavego.eval.report import CEILING, Results, write_report
-from wavego.eval.runs import StaleRunError, git_commit, read_run_json
+from wavego.eval.runs import NUMERIC_PACKAGES, StaleRunError, git_commit, read_run_json, software
 from wavego.eval.stopping import (
     CancellationProbe,
     cancellation_probes,
@@ -343,6 +343,7 @@ def _header(res: Results, quick: bool, workers: int | None, backend: str, argv: 
         + (f"Commit {g['commit']} at the start of the run, working tree "
            f"{'modified' if g['dirty'] else 'clean'}{changed}." if g["commit"]
            else "Not run from a git checkout (no commit to name)."), "",
+        _software_line(), "",
         f"Sizes: {res.sizes['episodes']} episodes per suite and method (paper: 99), "
         f"{res.sizes['probes']} scheduled-invalidation probes per (K, interruption) "
         f"(paper: 18), 9 settling trials, a long episode of {res.sizes['goals']} goals, "
@@ -370,6 +371,14 @@ def _header(res: Results, quick: bool, workers: int | None, backend: str, argv: 
            f"{'s' if res.sizes['image_episodes'] != 1 else ''} per suite and method"
            if res.image_rows else "") + ".", ""]
     return "\n".join(lines)
+
+
+def _software_line() -> str:
+    sw = software()
+    libs = ", ".join(f"{k} {sw[k]}" for k in ("python", *NUMERIC_PACKAGES))
+    return (f"Software: {libs}; CPU {sw['cpu']} ({sw['machine']}). Outcomes depend on these "
+            "besides the commit (floating-point results differ between library versions and "
+            "CPUs; docs/evaluation.md, \"Reproducibility\").")
 
 
 def _to_docs(out: Path, docs: Path) -> None:

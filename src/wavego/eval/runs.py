@@ -1,6 +1,7 @@
 """The run folder: one per evaluation of one method on one suite, resumable after a crash.
 
-    OUT/run.json          resolved config, git commit, checkpoint hashes, seeds, episode ids
+    OUT/run.json          resolved config, git commit, checkpoint hashes, seeds, episode ids,
+                          the versions of the numerical libraries and the CPU
     OUT/episodes.jsonl    one line per finished episode (every metric), flushed and fsync'ed
     OUT/episodes/<id>/    that episode's result.json and audit.jsonl
     OUT/summary.json      aggregate metrics, written to a temp file and renamed into place
@@ -22,9 +23,12 @@ import enum
 import hashlib
 import json
 import os
+import platform
 import subprocess
 import warnings
 from collections.abc import Mapping
+from functools import cache
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -70,6 +74,38 @@ def git_commit(cwd: str | Path = ".") -> dict[str, Any]:
     return {"commit": head, "dirty": dirty}
 
 
+# the libraries whose arithmetic a closed-loop episode's outcome depends on
+NUMERIC_PACKAGES = ("numpy", "scipy", "mujoco", "torch", "numba", "onnxruntime")
+
+
+@cache
+def software() -> dict[str, str]:
+    """Python's and the numerical libraries' versions ("absent" where not installed) and the
+    CPU: what besides the commit decides the arithmetic, so besides the commit what decides an
+    episode's outcome (the same commit gave 189 and 191 successes on 200 calib episodes on two
+    machines, docs/evaluation.md)."""
+    out = {"python": platform.python_version()}
+    for name in NUMERIC_PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "absent"
+    out["machine"] = platform.machine()
+    out["cpu"] = _cpu_model()
+    return out
+
+
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
 def checkpoint_hashes(*folders: str | None) -> dict[str, dict[str, str]]:
     """sha256 of every file of each checkpoint folder (manifest and weights), keyed by the
     folder as named (a default name is read under the project home, `wavego.paths.locate`)."""
@@ -94,7 +130,7 @@ def run_manifest(method: str, suite: str, config: RunConfig, episode_ids: list[s
             "max_sim_s": max_sim_s, "seeds": {"env_reset": config.seed}}
     key = hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
     return {"version": RUN_VERSION, "key": key, **body, "git": git_commit(),
-            **({"extra": dict(extra)} if extra else {})}
+            "software": software(), **({"extra": dict(extra)} if extra else {})}
 
 
 def _warn_if_code_moved(path: Path, old: Mapping[str, Any], new: Mapping[str, Any]) -> None:
@@ -107,6 +143,12 @@ def _warn_if_code_moved(path: Path, old: Mapping[str, Any], new: Mapping[str, An
         warnings.warn(f"{path}: resuming a run made at commit {str(was['commit'])[:12]} with "
                       f"the code at {str(now['commit'])[:12]}; the episodes finished before "
                       "are kept as they were", stacklevel=3)
+    sw_was, sw_now = old.get("software") or {}, new.get("software") or {}
+    moved = sorted(k for k in sw_was.keys() & sw_now.keys() if sw_was[k] != sw_now[k])
+    if moved:  # a folder from before run.json named them is not compared
+        said = ", ".join(f"{k} {sw_was[k]} -> {sw_now[k]}" for k in moved)
+        warnings.warn(f"{path}: resuming a run made with other software ({said}); the "
+                      "episodes finished before are kept as they were", stacklevel=3)
 
 
 def child_path(root: str | Path, name: str, field: str = "id") -> Path:

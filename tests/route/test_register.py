@@ -121,7 +121,8 @@ def test_too_little_structure_is_refused() -> None:
 @pytest.mark.parametrize("field,value", [("band_deg", 0.0), ("trim", 1.5), ("min_points", 0),
                                          ("search_yaw", -0.1), ("ambiguity_share", 1.0),
                                          ("max_shift", math.nan), ("alternative_grid", 1),
-                                         ("movable_extent", 0.0), ("cluster_link", -1.0)])
+                                         ("movable_extent", 0.0), ("cluster_link", -1.0),
+                                         ("weak_max_turn", -0.1)])
 def test_config_errors_name_the_field(field: str, value: float) -> None:
     with pytest.raises(ConfigError, match=field):
         RegisterConfig(**{field: value})
@@ -206,6 +207,33 @@ def test_a_view_pinned_by_one_small_object_moves_no_further_than_ambiguity_m() -
     assert found is not None and math.hypot(found.dx, found.dy) < 0.02 and not found.weak
     long_return = np.concatenate([wall, _wall(0.0, -1.0, 0.0, 0.2)])  # 1.2 m > 0.8
     assert support_spread(long_return) == pytest.approx(spread(long_return))
+
+
+def test_a_weak_view_turns_the_node_no_more_than_weak_max_turn() -> None:
+    """calib-0185's false goal match turned the node 0.16 rad from the estimate, the right
+    weak matches of 200 calib episodes <= 0.128 rad (docs/route.md): a weak view turned 0.2 rad
+    from the estimate is refused under a 0.15 rad bound and matched without it; turned 0.08
+    rad, or from an estimate already turned, it is matched; a corner is not bounded."""
+    view = np.concatenate([_wall(1.2, -2.0, 1.2, 2.0), _box(0.5, -0.6)])
+    dense = np.concatenate([_wall(1.2, -3.0, 1.2, 3.0, 0.01), _box(0.5, -0.6)])
+    bound, free = RegisterConfig(weak_max_turn=0.15), RegisterConfig(weak_max_turn=None)
+
+    def turned(pts: np.ndarray, a: float) -> np.ndarray:
+        c, s = math.cos(a), math.sin(a)
+        return pts @ np.array([[c, s], [-s, c]])
+
+    assert register(view, turned(dense, 0.2), (0.0, 0.0, 0.0), bound) is None
+    loose = register(view, turned(dense, 0.2), (0.0, 0.0, 0.0), free)
+    assert loose is not None and loose.weak and loose.dyaw == pytest.approx(0.2, abs=0.01)
+    small = register(view, turned(dense, 0.08), (0.0, 0.0, 0.0), bound)
+    assert small is not None and small.dyaw == pytest.approx(0.08, abs=0.01)
+    ahead = register(view, turned(dense, 0.2), (0.0, 0.0, 0.2), bound)
+    assert ahead is not None and ahead.dyaw == pytest.approx(0.2, abs=0.01)
+    corner = np.concatenate([_wall(1.2, -2.0, 1.2, 2.0), _wall(-1.0, 2.0, 1.2, 2.0)])
+    corner_dense = np.concatenate([_wall(1.2, -3.0, 1.2, 2.0, 0.01),
+                                   _wall(-1.0, 2.0, 1.2, 2.0, 0.01)])
+    fixed = register(corner, turned(corner_dense, 0.2), (0.0, 0.0, 0.0), bound)
+    assert fixed is not None and not fixed.weak and fixed.dyaw == pytest.approx(0.2, abs=0.01)
 
 
 def test_near_the_goal_a_robot_that_stands_still_is_not_registered_again(

@@ -120,8 +120,13 @@ def _reference_register(node: np.ndarray, scan: np.ndarray, estimate: Pose,
     if best_share < config.min_inlier_share:
         return None
     seeds = (estimate, *alternatives)
-    shift = min(math.hypot(best[0] - e[0], best[1] - e[1]) for e in seeds)
+    shifts = [math.hypot(best[0] - e[0], best[1] - e[1]) for e in seeds]
+    shift = min(shifts)
     if shift > config.max_shift or (weak and shift > config.ambiguity_m):
+        return None
+    nearest = seeds[shifts.index(shift)]
+    if weak and config.weak_max_turn is not None \
+            and abs(math.remainder(best[2] - nearest[2], math.tau)) > config.weak_max_turn:
         return None
     for share, pose in results[1:]:
         if share < best_share - config.ambiguity_share:

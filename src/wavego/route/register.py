@@ -11,10 +11,11 @@ those points are aligned with the current 360° LiDAR scan by trimmed point-to-p
 
 A match counts only when it is unambiguous: enough node points, spread across two axes (not
 one flat wall, `min_spread`), a large share of them within `inlier_m` of a scan point after
-alignment, within `max_shift` of an estimate — within `ambiguity_m` where only one small cluster of
-the node's points pins the view along some axis (an object that may have moved since the
-teach run, `movable_extent`) — and no alternative start that fits about as well somewhere
-else (`ambiguity_m`). The answer is the node's pose in the robot's body frame.
+alignment, within `max_shift` of an estimate — within `ambiguity_m` and turned no more than
+`weak_max_turn` where only one small cluster of the node's points pins the view along some
+axis (an object that may have moved since the teach run, `movable_extent`) — and no
+alternative start that fits about as well somewhere else (`ambiguity_m`). The answer is the
+node's pose in the robot's body frame.
 
 Nearest neighbours from scipy's k-d tree (the route layer is not the executor's: `import
 wavego.executor` still needs numpy alone); the ICP itself, all starts in lock step and with
@@ -71,18 +72,23 @@ class RegisterConfig:
     # m: a cluster of node points (chained by gaps under `cluster_link`) no larger than this
     # may be a movable object, seen by the teach run and moved since. A view that no longer
     # spreads `min_spread` without one such cluster (a *weak* view: along its main surface
-    # only that object pins it) is matched only within `ambiguity_m` of an estimate.
+    # only that object pins it) is matched only within `ambiguity_m` of an estimate (and
+    # `weak_max_turn` of its heading).
     # calib-0092 and -0185: goal views of a wall and one obstacle matched 0.33-0.56 m off at
     # 83-96 % inliers, pulled 0.30-0.50 m to put the obstacle's points where it stands now;
     # right matches of weak views moved <= 0.23 m (docs/route.md). None: no test
     movable_extent: float | None = 0.8
     cluster_link: float = 0.15
+    # rad: a weak view's match may also turn the node no more than this from the estimate it
+    # shifted least from. On 200 calib episodes the 172 right weak matches turned <= 0.128
+    # rad; calib-0185's false goal match, pulled by a moved obstacle, 0.162 rad (and slid
+    # 0.247 m, under `ambiguity_m`): docs/route.md. None: no bound
+    weak_max_turn: float | None = 0.15
 
     def __post_init__(self) -> None:
         names = ["band_deg", "max_range", "inlier_m", "search_xy", "max_shift", "ambiguity_m",
                  "min_spread", "cluster_link"]
-        if self.movable_extent is not None:
-            names.append("movable_extent")
+        names += [n for n in ("movable_extent", "weak_max_turn") if getattr(self, n) is not None]
         for name in names:
             _positive(name, getattr(self, name))
         if isinstance(self.search_yaw, bool) or not isinstance(self.search_yaw, int | float) \
@@ -228,8 +234,13 @@ def register(node_pts: F64, scan_pts: F64, estimate: Pose,
     best_share, best = results[0]
     if best_share < config.min_inlier_share:
         return None
-    shift = min(math.hypot(best[0] - e[0], best[1] - e[1]) for e in seeds)
+    shifts = [math.hypot(best[0] - e[0], best[1] - e[1]) for e in seeds]
+    shift = min(shifts)
     if shift > config.max_shift or (weak and shift > config.ambiguity_m):
+        return None
+    nearest = seeds[shifts.index(shift)]  # the first, on a tie
+    if weak and config.weak_max_turn is not None \
+            and abs(wrap(best[2] - nearest[2])) > config.weak_max_turn:
         return None
     for share, pose in results[1:]:
         if share < best_share - config.ambiguity_share:

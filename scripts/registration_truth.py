@@ -19,6 +19,11 @@ thresholds) and, measured here only:
   one way, so a slide along them costs nothing (a corridor, one wall and a short return);
 * ``scan_points``: the live scan's points within range.
 
+``--updates FILE`` also writes one JSON line per route-setting task-state update once the
+reasoner has left ``explore``: the subgoal, whether the goal is registered, the tracker's goal
+distance and route left, the learned goal cue, the speed, and the true distance to the goal
+(privileged), to judge a stopping rule offline.
+
 Diagnostics only: it wraps the tracker's `register` and the evaluator's `make_route` in this
 process and changes nothing on disk. Prints the error quantiles at the end. ``--old-support``
 registers as before the small-object test (docs/route.md), to count what it refuses.
@@ -38,6 +43,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import wavego.eval.closed_loop as closed_loop
+import wavego.reasoner.builtin as builtin
 import wavego.route.tracker as tracker
 from wavego.assembly.methods import method_config
 from wavego.route._icp import transform_many
@@ -79,6 +85,9 @@ def main() -> None:
                    help="register without the small-object test (movable_extent None), to "
                         "see the matches it refuses")
     p.add_argument("--dump-over", type=float, default=0.15, help="m (0.15)")
+    p.add_argument("--updates", type=Path, default=None,
+                   help="JSONL: every task-state update past explore, with the true goal "
+                        "distance")
     args = p.parse_args()
     eps = read_episodes(args.episodes)
     chosen = [e for e in eps if e.id in set(args.id)] + eps[:args.first]
@@ -133,6 +142,7 @@ def main() -> None:
             "support_spread": round(support(node_pts), 4),
             "shift": round(math.hypot(match.dx - estimate[0], match.dy - estimate[1]), 4),
             "yaw_shift": round(abs(math.remainder(match.dyaw - estimate[2], math.tau)), 4),
+            "yaw_shift_nearest": round(_turn_from_nearest(match, (estimate, *others)), 4),
             "weak": bool(match.weak),
             "error": round(error, 4),
             "yaw_error": round(abs(math.remainder(match.dyaw - tyaw, math.tau)), 4),
@@ -140,11 +150,34 @@ def main() -> None:
             "distance": round(math.hypot(tx, ty), 3)})
         return match
 
+    updates: list[dict[str, Any]] = []
+    update_on_route = builtin.BuiltinReasoner._update_on_route
+
+    def traced_update(self: Any, context: Any, fix: Any) -> Any:
+        task = update_on_route(self, context, fix)
+        if args.updates is not None and task.subgoal is not builtin.Subgoal.EXPLORE:
+            world, cue = state["world"], context.goal_cue
+            x, y, _ = world.pose()
+            gx, gy = state["goal"]
+            updates.append({
+                "episode": state["episode"], "t": round(context.observation.t, 2),
+                "subgoal": task.subgoal.value, "registered": bool(fix.registered),
+                "goal_distance": round(fix.goal_distance, 3), "last": bool(fix.last),
+                "remaining": round(fix.remaining, 3),
+                "cue": None if cue is None else round(float(cue), 3),
+                "evidence": round(task.evidence, 3),
+                "speed": round(context.observation.proprio.planar_speed, 3),
+                "matches": state["tracker"].matches,
+                "true_distance": round(math.hypot(gx - x, gy - y), 3)})
+        return task
+
     closed_loop.make_route = traced_make_route
     tracker.register = traced_register
+    builtin.BuiltinReasoner._update_on_route = traced_update  # type: ignore[method-assign]
+    upd = None if args.updates is None else args.updates.open("w")
     with args.out.open("w") as out:
         for ep in chosen:
-            state["episode"] = ep.id
+            state["episode"], state["goal"] = ep.id, ep.goal
             support_cache.clear()  # views are per episode (ids of freed arrays come back)
             start = len(rows)
             with tempfile.TemporaryDirectory() as tmp:
@@ -154,6 +187,12 @@ def main() -> None:
                 row["final_goal_distance"] = round(float(r.metrics["final_goal_distance"]), 3)
                 out.write(json.dumps(row) + "\n")
             out.flush()
+            if upd is not None:
+                for row in updates:
+                    row["success"] = bool(r.metrics["success"])
+                    upd.write(json.dumps(row) + "\n")
+                upd.flush()
+            updates.clear()
             worst = max((row["error"] for row in rows[start:]), default=float("nan"))
             print(f"{ep.id}: success {r.metrics['success']}, {len(rows) - start} matches, "
                   f"largest error {worst:.2f} m", flush=True)
@@ -166,6 +205,12 @@ def main() -> None:
               f"{q[1]:.3f}, p99 {q[2]:.3f}, max {err.max():.3f} m; off by > 0.15 m: "
               f"{int(bad.sum())}; support spread < 0.1 m (the small-object test): "
               f"{int((low & bad).sum())} of those and {int((low & ~bad).sum())} of the rest")
+
+
+def _turn_from_nearest(match: Any, seeds: Any) -> float:
+    """|heading change| from the seed the match shifted least from (as `register` judges)."""
+    near = min(seeds, key=lambda e: math.hypot(match.dx - e[0], match.dy - e[1]))
+    return abs(math.remainder(match.dyaw - near[2], math.tau))
 
 
 def _node_of(route: Any, node_pts: Any, tr: Any) -> int:

@@ -6,9 +6,12 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
+from wavego.errors import ConfigError
 from wavego.executor import ReasonerContext
 from wavego.reasoner import BuiltinReasoner, initial_task_state
+from wavego.reasoner.builtin import BuiltinReasonerConfig
 from wavego.robot_spec import Mode
 from wavego.route.tracker import RouteFix
 from wavego.types import NodeRef, Observation, Proprio, Subgoal, TaskState
@@ -16,12 +19,13 @@ from wavego.types import NodeRef, Observation, Proprio, Subgoal, TaskState
 GOAL = np.full((8, 8, 3), 200, np.uint8)
 
 
-def view(value: int, *, speed: float = 0.0, mode: Mode = Mode.WHEEL) -> Observation:
+def view(value: int, *, speed: float = 0.0, mode: Mode = Mode.WHEEL, t: float = 0.0
+         ) -> Observation:
     p = Proprio(vx=speed, vy=0.0, wz=0.0, body_height=0.34, roll=0.0, pitch=0.0, mode=mode,
-                stamp=0.0)
-    return Observation(t=0.0, rgb=np.full((8, 8, 3), value, np.uint8),
-                       depth=np.ones((8, 8), np.float32), rgbd_stamp=0.0,
-                       lidar=np.full(8, 5.0, np.float32), lidar_stamp=0.0, lidar_max_range=8.0,
+                stamp=t)
+    return Observation(t=t, rgb=np.full((8, 8, 3), value, np.uint8),
+                       depth=np.ones((8, 8), np.float32), rgbd_stamp=t,
+                       lidar=np.full(8, 5.0, np.float32), lidar_stamp=t, lidar_max_range=8.0,
                        proprio=p)
 
 
@@ -114,3 +118,53 @@ def test_goal_evidence_counts_within_the_window_even_one_node_short() -> None:
     for _ in range(4):
         ts = _step(far, view(20, speed=0.2), ts, None, cue=0.95)
     assert ts.subgoal is Subgoal.EXPLORE
+
+
+def _at_goal_unregistered(goal_distance: float) -> RouteFix:
+    return RouteFix(index=7, dx=goal_distance, dy=0.0, dyaw=0.0, mode=Mode.WHEEL, last=True,
+                    progress=1.0, distance=goal_distance, remaining=0.0, registered=False,
+                    goal_distance=goal_distance)
+
+
+def _dwell(r: BuiltinReasoner, route: FakeRoute, distances: list[float], dt: float = 0.3
+           ) -> list[tuple[float, Subgoal]]:
+    ts, out = initial_task_state(None, route.fix.node_ref()), []
+    for i, d in enumerate(distances):
+        route.fix = _at_goal_unregistered(d)
+        t = round(i * dt, 6)
+        ts = _step(r, view(20, speed=0.0 if ts.subgoal is Subgoal.STOP else 0.02, t=t), ts,
+                   None, cue=0.1)
+        out.append((t, ts.subgoal))
+    return out
+
+
+def test_an_unregistered_goal_distance_that_stays_at_the_goal_counts_after_the_dwell() -> None:
+    """calib-0072: the goal's view never registered, the cue stayed low, the odometry said
+    0.01-0.06 m from the goal (0.02 m true) for 22 s until the timeout. Within
+    `unmeasured_radius` for `unmeasured_dwell_s`, the odometry's distance counts as evidence:
+    approach, then stop once the evidence is in, then done. Leaving the radius restarts the
+    clock; ``unmeasured_radius=None`` has no such rule; a registered goal is judged as before."""
+    cfg = BuiltinReasonerConfig(unmeasured_radius=0.3, unmeasured_dwell_s=5.0)
+    route = FakeRoute()
+    seen = _dwell(BuiltinReasoner(cfg, route=route), route, [0.1] * 30)
+    first_stop = next(t for t, u in seen if u is Subgoal.STOP)
+    assert all(u is Subgoal.APPROACH for t, u in seen if t < 5.0)
+    assert 5.0 <= first_stop <= 6.0 and seen[-1][1] is Subgoal.DONE
+    # out of the radius at 3 s: the clock starts again at 3.3 s
+    route = FakeRoute()
+    seen = _dwell(BuiltinReasoner(cfg, route=route), route, [0.1] * 10 + [0.5] + [0.1] * 30)
+    assert next(t for t, u in seen if u is Subgoal.STOP) >= 3.3 + 5.0
+    route = FakeRoute()  # the rule off: approach to the end
+    off = _dwell(BuiltinReasoner(dataclasses.replace(cfg, unmeasured_radius=None),
+                                 route=route), route, [0.1] * 60)
+    assert all(u is Subgoal.APPROACH for _, u in off)
+    route = FakeRoute()  # 0.35 m: outside the radius, never counts
+    far = _dwell(BuiltinReasoner(cfg, route=route), route, [0.35] * 60)
+    assert all(u is Subgoal.APPROACH for _, u in far)
+
+
+def test_unmeasured_dwell_config_errors_name_the_field() -> None:
+    for field, value in (("unmeasured_radius", 0.0), ("unmeasured_dwell_s", -1.0),
+                         ("unmeasured_radius", True), ("unmeasured_dwell_s", None)):
+        with pytest.raises(ConfigError, match=field):
+            BuiltinReasonerConfig(**{field: value})  # type: ignore[arg-type]

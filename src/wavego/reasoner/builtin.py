@@ -20,7 +20,9 @@ the route's last (the goal) or less than ``route_goal_window`` of route is left 
 drift) or, the goal registered, it lies that close in a straight line (a robot whose tracker
 fell behind on the route), so a look-alike room on the way cannot stop the robot; once the
 tracker has registered the goal node on a LiDAR scan (`RouteFix.registered`) the evidence is
-the measured distance instead (within ``registered_radius``: 1, else 0). Then:
+the measured distance instead (within ``registered_radius``: 1, else 0); before that, an
+odometry goal distance that has stayed within ``unmeasured_radius`` for
+``unmeasured_dwell_s`` counts as 1 too (a robot on the goal whose view never registers). Then:
 explore (following the route) → approach as soon as the goal is near (as above) → stop on the
 goal evidence as above (the terminal-event head's cue, when the predictor has one) → as
 above. There is no approach → explore: the route, not the view, says where the goal is.
@@ -75,6 +77,14 @@ class BuiltinReasonerConfig:
     # The goal region's 0.5 m less a margin, as the reference predictor's privileged cue:
     # at 0.3 the reference stood 0.37-0.41 m from 3 of 12 id goals (clutter) for the timeout
     registered_radius: float = 0.45
+    # route setting, the goal node not registered: the odometry's goal distance (dead
+    # reckoning since the last correction) counts as goal evidence once it has stayed within
+    # `unmeasured_radius` for `unmeasured_dwell_s` — a robot standing on the goal whose view
+    # never registers and whose cue stays low otherwise waits for the timeout (calib-0072:
+    # 0.01-0.06 m by odometry, 0.02 m true, for 22 s). Chosen on the 200 calib episodes: it
+    # fires in 4, at 0.02-0.16 m true, 2 of them gained (docs/evaluation.md). None: no rule
+    unmeasured_radius: float | None = 0.3
+    unmeasured_dwell_s: float = 5.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.approach_similarity <= self.goal_similarity <= 1.0:
@@ -84,9 +94,12 @@ class BuiltinReasonerConfig:
         if not 0.0 <= self.evidence_decay < 1.0:
             raise ConfigError("evidence_decay", self.evidence_decay, "must lie in [0, 1)")
         for name in ("min_evidence", "lost_evidence", "stop_speed", "route_goal_window",
-                     "registered_radius"):
+                     "registered_radius", "unmeasured_radius", "unmeasured_dwell_s"):
             value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
+            if value is None and name == "unmeasured_radius":
+                continue
+            if isinstance(value, bool) or not isinstance(value, int | float) \
+                    or not (math.isfinite(value) and value > 0):
                 raise ConfigError(name, value, "must be positive")
 
 
@@ -97,6 +110,7 @@ class BuiltinReasoner:
                  route: RouteSource | None = None) -> None:
         self.config = config or BuiltinReasonerConfig()
         self.route = route
+        self._dwell_since: float | None = None  # unregistered, odometry at the goal, since
 
     def update(self, context: ReasonerContext) -> TaskState:
         if self.route is not None:
@@ -131,6 +145,8 @@ class BuiltinReasoner:
             fix.registered and fix.goal_distance <= cfg.route_goal_window)
         if fix.registered:  # the goal's position is measured
             sim = 1.0 if fix.goal_distance <= cfg.registered_radius else 0.0
+        elif self._dwelt(near, fix, context.observation.t):
+            sim = 1.0  # the odometry has said "at the goal" for unmeasured_dwell_s
         else:
             sim = self._goal_evidence(context) if near else 0.0
         if sim >= cfg.approach_similarity:
@@ -149,6 +165,17 @@ class BuiltinReasoner:
         progress = 1.0 if subgoal is Subgoal.DONE else fix.progress
         return TaskState(progress, evidence, subgoal, min(max(confidence, 0.0), 1.0), chain,
                          fix.node_ref())
+
+    def _dwelt(self, near: bool, fix: RouteFix, t: float) -> bool:
+        """Whether the unregistered goal distance has stayed within `unmeasured_radius`
+        for `unmeasured_dwell_s` up to time ``t`` (the clock restarts when it leaves)."""
+        r = self.config.unmeasured_radius
+        if r is None or not (near and fix.goal_distance <= r):
+            self._dwell_since = None
+            return False
+        if self._dwell_since is None:
+            self._dwell_since = t
+        return t - self._dwell_since >= self.config.unmeasured_dwell_s
 
     @staticmethod
     def _goal_evidence(context: ReasonerContext) -> float:

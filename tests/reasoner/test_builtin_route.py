@@ -140,7 +140,7 @@ def _dwell(r: BuiltinReasoner, route: FakeRoute, distances: list[float], dt: flo
 
 def test_an_unregistered_goal_distance_that_stays_at_the_goal_counts_after_the_dwell() -> None:
     """calib-0072: the goal's view never registered, the cue stayed low, the odometry said
-    0.01-0.06 m from the goal (0.02 m true) for 22 s until the timeout. Within
+    0.00-0.07 m from the goal (0.02 m true) for 22 s until the timeout. Within
     `unmeasured_radius` for `unmeasured_dwell_s`, the odometry's distance counts as evidence:
     approach, then stop once the evidence is in, then done. Leaving the radius restarts the
     clock; ``unmeasured_radius=None`` has no such rule; a registered goal is judged as before."""

@@ -81,7 +81,7 @@ class BuiltinReasonerConfig:
     # reckoning since the last correction) counts as goal evidence once it has stayed within
     # `unmeasured_radius` for `unmeasured_dwell_s` — a robot standing on the goal whose view
     # never registers and whose cue stays low otherwise waits for the timeout (calib-0072:
-    # 0.01-0.06 m by odometry, 0.02 m true, for 22 s). Chosen on the 200 calib episodes: it
+    # 0.00-0.07 m by odometry, 0.02 m true, for 22 s). Chosen on the 200 calib episodes: it
     # fires in 4, at 0.02-0.16 m true, 2 of them gained (docs/evaluation.md). None: no rule
     unmeasured_radius: float | None = 0.3
     unmeasured_dwell_s: float = 5.0

@@ -40,7 +40,7 @@ from wavego.sim.episodes import make_suite
 
 REFERENCE = Path(__file__).resolve().parents[1] / "tests" / "route" / "test_register_exact.py"
 
-Call = tuple[Any, ...]  # node points, scan points, estimate, config, alternatives
+Call = tuple[Any, ...]  # node points, scan points, estimate, config, alternatives, weak
 
 
 def _reference() -> ModuleType:
@@ -60,11 +60,14 @@ def record(episode: int, cap_s: float, predictor: str) -> tuple[list[Call], floa
     inner = tracker.register
 
     def recording(node, scan, estimate, config=tracker.DEFAULT_REGISTER,  # type: ignore[no-untyped-def]
-                  alternatives=()):
+                  alternatives=(), weak=None):
+        # the tracker passes each view's small-object test as ``weak`` (made once per node);
+        # a wrapper without it made every call a TypeError, which the runtime's fail-closed
+        # reasoner path swallowed: the episode ran unregistered, 0 calls recorded
         t0 = time.perf_counter()
-        out = inner(node, scan, estimate, config, alternatives)
+        out = inner(node, scan, estimate, config, alternatives, weak)
         spent[0] += time.perf_counter() - t0
-        calls.append((node, scan.copy(), estimate, config, alternatives))
+        calls.append((node, scan.copy(), estimate, config, alternatives, weak))
         return out
 
     ep = make_suite("id", episode + 1, 0)[episode]
@@ -101,8 +104,9 @@ def main() -> None:
     print(f"episode id[{args.episode}] ({args.predictor}, capped at {args.cap_s:g} s): wall "
           f"{wall:.2f} s, {len(calls)} register calls, {spent:.2f} s in them "
           f"({100 * spent / wall:.0f} %)")
-    if not calls:
-        return
+    if not calls:  # a route-setting episode registers every metre: none is a broken hook
+        raise SystemExit("no register call recorded: the tracker's call no longer matches "
+                         "this benchmark's wrapper, or the episode ran without a route")
     ref = _reference()
     shipped = _icp_kernels.KERNEL
 
@@ -116,7 +120,8 @@ def main() -> None:
         return run
 
     rows: dict[str, Callable[..., object]] = {
-        "reference (one start at a time)": ref._reference_register,
+        # the reference makes the small-object test itself, at every call, as register did
+        "reference (one start at a time)": lambda *c: ref._reference_register(*c[:5]),
         "register, numpy look-ups and fit": with_kernel("numpy")}
     if shipped == "numba":
         rows["register, compiled (shipped)"] = with_kernel("numba")

@@ -82,8 +82,8 @@ NUMERIC_PACKAGES = ("numpy", "scipy", "mujoco", "torch", "numba", "onnxruntime")
 def software() -> dict[str, str]:
     """Python's and the numerical libraries' versions ("absent" where not installed) and the
     CPU: what besides the commit decides the arithmetic, so besides the commit what decides an
-    episode's outcome (the same commit gave 189 and 191 successes on 200 calib episodes on two
-    machines, docs/evaluation.md)."""
+    episode's outcome (the same code gave 189 and 191 successes on 200 calib episodes on two
+    installs, docs/evaluation.md)."""
     out = {"python": platform.python_version()}
     for name in NUMERIC_PACKAGES:
         try:
@@ -133,9 +133,10 @@ def run_manifest(method: str, suite: str, config: RunConfig, episode_ids: list[s
             "software": software(), **({"extra": dict(extra)} if extra else {})}
 
 
-def _warn_if_code_moved(path: Path, old: Mapping[str, Any], new: Mapping[str, Any]) -> None:
-    """The key hashes the configuration and the checkpoints, not the code: a run resumed at
-    another commit mixes episodes of two versions. Said, not refused — resuming after a crash
+def _warn_if_moved(path: Path, old: Mapping[str, Any], new: Mapping[str, Any]) -> None:
+    """The key hashes the configuration and the checkpoints, not the code nor the software:
+    a run resumed at another commit, or with another version of a numerical library
+    (`software`), mixes episodes of two versions. Said, not refused — resuming after a crash
     on the same code is what the folder is for. (An edited tree is not compared: run.json
     says ``dirty``, not what the edit was.)"""
     was, now = old.get("git") or {}, new.get("git") or {}
@@ -213,7 +214,7 @@ class RunFolder:
                                   f"holds a run of another configuration ({old.get('method')} "
                                   f"on {old.get('suite')}, key {str(old.get('key'))[:12]}); "
                                   "use a new --out")
-            _warn_if_code_moved(path, old, manifest)
+            _warn_if_moved(path, old, manifest)
             manifest = old
         else:
             write_json(run_json, manifest, indent=2)

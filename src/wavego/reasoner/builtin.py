@@ -93,11 +93,12 @@ class BuiltinReasonerConfig:
                               "need 0 < approach <= goal <= 1")
         if not 0.0 <= self.evidence_decay < 1.0:
             raise ConfigError("evidence_decay", self.evidence_decay, "must lie in [0, 1)")
-        for name in ("min_evidence", "lost_evidence", "stop_speed", "route_goal_window",
-                     "registered_radius", "unmeasured_radius", "unmeasured_dwell_s"):
+        names = ["min_evidence", "lost_evidence", "stop_speed", "route_goal_window",
+                 "registered_radius", "unmeasured_dwell_s"]
+        if self.unmeasured_radius is not None:  # None: no dwell rule
+            names.append("unmeasured_radius")
+        for name in names:
             value = getattr(self, name)
-            if value is None and name == "unmeasured_radius":
-                continue
             if isinstance(value, bool) or not isinstance(value, int | float) \
                     or not (math.isfinite(value) and value > 0):
                 raise ConfigError(name, value, "must be positive")

@@ -121,7 +121,7 @@ class Registration:
     inlier_share: float
     n_points: int
     # only one small object pinned the view along some axis: the match was held to
-    # `ambiguity_m` of an estimate
+    # `ambiguity_m` and `weak_max_turn` of an estimate
     weak: bool = False
 
 
@@ -203,6 +203,12 @@ def support_spread(pts: F64, config: RegisterConfig = DEFAULT_REGISTER) -> float
     return out
 
 
+def is_weak(pts: F64, config: RegisterConfig = DEFAULT_REGISTER) -> bool:
+    """The small-object test: whether one small cluster alone pins the view along some axis
+    (`support_spread` under ``min_spread``)."""
+    return support_spread(pts, config) < config.min_spread
+
+
 def register(node_pts: F64, scan_pts: F64, estimate: Pose,
              config: RegisterConfig = DEFAULT_REGISTER,
              alternatives: tuple[Pose, ...] = (), weak: bool | None = None
@@ -213,14 +219,14 @@ def register(node_pts: F64, scan_pts: F64, estimate: Pose,
     ``alternatives`` (e.g. the same node without an earlier correction, so one wrong match
     cannot lock the search in; one start each unless ``alternative_grid``); None when no
     unambiguous match exists. ``max_shift`` is judged from the nearest of the estimates.
-    ``weak``: the view's small-object test (`support_spread` < ``min_spread``) when the caller
-    already has it — it depends on the view alone, so a tracker makes it once per node."""
+    ``weak``: the view's small-object test (`is_weak`) when the caller already has it — it
+    depends on the view alone, so a tracker makes it once per node."""
     if len(node_pts) < config.min_points or len(scan_pts) < config.min_points:
         return None
     if spread(node_pts) < config.min_spread:
         return None
-    if weak is None:  # one small object pins the view along some axis
-        weak = support_spread(node_pts, config) < config.min_spread
+    if weak is None:
+        weak = is_weak(node_pts, config)
     g, gy = config.search_xy, config.search_yaw
     seeds = (estimate, *alternatives)
     grid = [(ox, oy, dyaw) for dyaw in ((0.0,) if gy == 0 else (0.0, -gy, gy))

@@ -51,9 +51,9 @@ from wavego.route.memory import Route
 from wavego.route.register import (
     DEFAULT_REGISTER,
     RegisterConfig,
+    is_weak,
     register,
     scan_points,
-    support_spread,
     view_points,
 )
 from wavego.types import F32, F64, U8, NodeRef, Observation
@@ -172,7 +172,7 @@ class RouteTracker:
         self.attempts = 0  # registrations tried
         self.matches = 0  # and accepted
         self._views: dict[int, F64] = {}
-        self._weak: dict[int, bool] = {}  # each view's small-object test (`support_spread`)
+        self._weak: dict[int, bool] = {}  # each view's small-object test (`is_weak`)
         self._last_try: Pose | None = None
         self._last_near = False  # whether the last try was near the goal
 
@@ -232,7 +232,7 @@ class RouteTracker:
         if j not in self._views:
             view = view_points(r.depth[j], config=config)
             self._views[j] = view
-            self._weak[j] = support_spread(view, config) < config.min_spread
+            self._weak[j] = is_weak(view, config)
         self.attempts += 1
         raw = (float(r.poses[j, 0]), float(r.poses[j, 1]), float(r.poses[j, 2]))
         others = () if self.correction == (0.0, 0.0, 0.0) else (relative(pose, raw),)

@@ -179,3 +179,63 @@ def test_risk_refusal_moves_follow_the_backoff_switch_and_count() -> None:
     drive_plant(rt2, bot2, 300)
     recs = rt2.audit.records  # type: ignore[attr-defined]
     assert sum(r.rejected and r.veto is VetoCode.RISK_BUDGET for r in recs) == 12
+
+
+def _jamb() -> tuple[np.ndarray, np.ndarray]:
+    """A doorway's jamb just beyond the front edge, on the left half: the way on is right."""
+    return _wall(HL + 0.02, 0.0, HL + 0.02, 0.6)
+
+
+def test_a_boxed_in_robot_moves_toward_the_next_node_instead_of_straight_back() -> None:
+    px, py = _jamb()
+    limits = DEFAULT_ROBOT.limits[Mode.CROUCH]  # crouch strafes
+    shortest = plan_clearing(px, py, HL, HW, limits, 0.07, CFG)
+    node = (0.6, -0.25)  # the route's next node: ahead, to the right of the jamb
+    toward = plan_clearing(px, py, HL, HW, limits, 0.07, CFG, toward=node)
+    assert shortest is not None and toward is not None
+    assert shortest.drive[0] < 0  # backing off: the same place again after the next proposal
+
+    def end(plan: object) -> np.ndarray:
+        return np.array(plan.drive[:2]) * plan.duration  # type: ignore[attr-defined]
+
+    assert toward.drive[1] < 0 and toward.gap >= 0.07  # to the right, and the gap is widened
+    assert np.hypot(*(np.array(node) - end(toward))) < np.hypot(*(np.array(node) - end(shortest)))
+    assert np.hypot(*(np.array(node) - end(toward))) < np.hypot(*node)  # nearer than now
+
+
+def test_a_move_toward_the_node_that_the_checks_would_stop_is_not_made() -> None:
+    px, py = _jamb()
+    limits = DEFAULT_ROBOT.limits[Mode.CROUCH]
+    shortest = plan_clearing(px, py, HL, HW, limits, 0.07, CFG)
+    seen: list[tuple[float, float, float]] = []
+
+    def never(drive: tuple[float, float, float], seconds: float) -> bool:
+        seen.append(drive)
+        return False
+
+    fallback = plan_clearing(px, py, HL, HW, limits, 0.07, CFG, toward=(0.6, -0.25),
+                             usable=never)
+    assert seen and fallback == shortest  # every candidate asked, none usable: as before
+
+
+def test_a_boxed_in_runtime_clears_toward_the_task_states_next_node() -> None:
+    """Wiring: three clearance / e-stop cancels in a row, no step completed; the clearing move
+    ends nearer c_t's next node (a jamb ahead-left, the node ahead-right); switched off
+    (`BackoffConfig.boxed_toward_node`), the robot backs off the shortest way as before."""
+    from wavego.types import NodeRef
+
+    node = NodeRef(index=3, dx=0.8, dy=-0.35, dyaw=0.0, mode=Mode.WALK, last=False)
+    moves = {}
+    for on in (True, False):
+        bot = PointBot(obstacles=[Disc(HL + 0.2, 0.35, 0.2)])  # ahead-left, just beyond reach
+        rt = Runtime(predictor=ConstPredictor((0.3, 0.0, 0.0)), risk=ZeroRisk(),
+                     selector=FixedK(4), goal_image=goal_image(),
+                     task_state=initial_task_state(None, node),
+                     config=RuntimeConfig(backoff=BackoffConfig(boxed_toward_node=on)))
+        drive_plant(rt, bot, 150)
+        recs = rt.audit.records  # type: ignore[attr-defined]
+        moves[on] = [r.a_exec for r in recs if r.note in ("clearing move (clearance)",
+                                                          "clearing move (estop)")]
+    assert moves[True] and moves[False]
+    assert moves[True][0][0] >= 0 and moves[True][0][1] < 0  # on and toward the node's side
+    assert moves[False][0][0] < 0  # the shortest way off: backwards

@@ -74,9 +74,20 @@ def ring_gaps(px: F64, py: F64, half_length: float, half_width: float) -> F64:
 
 
 def plan_clearing(px: F64, py: F64, half_length: float, half_width: float,
-                  limits: ModeLimits, need: float, cfg: BackoffConfig) -> ClearingPlan | None:
+                  limits: ModeLimits, need: float, cfg: BackoffConfig,
+                  toward: tuple[float, float] | None = None,
+                  usable: Callable[[Drive, float], bool] | None = None
+                  ) -> ClearingPlan | None:
     """The clearing move for hit points (``px``, ``py``, body frame), or None when the gap is
-    already ``need`` or no admissible direction widens it by at least ``cfg.min_gain``."""
+    already ``need`` or no admissible direction widens it by at least ``cfg.min_gain``.
+
+    ``toward``: a point (body frame, e.g. the route's next node) to move nearer to. Of the
+    moves that reach ``need`` and that ``usable(drive, seconds)`` accepts (the runtime's
+    emergency-stop and swept-clearance checks), the one ending nearest it is made, its length
+    along each direction chosen for that (up to ``cfg.max_distance``); none such: the move
+    as without ``toward``. A boxed-in robot that only ever backs straight off comes back
+    to the same place.
+    """
     near = np.hypot(px, py) < half_length + need + cfg.max_distance + 0.5
     px, py = px[near], py[near]
     if px.size == 0:
@@ -86,6 +97,7 @@ def plan_clearing(px: F64, py: F64, half_length: float, half_width: float,
         return None
     steps = np.arange(1, round(cfg.max_distance / cfg.resolution) + 1) * cfg.resolution
     best: tuple[float, float, Drive] | None = None  # (distance, gap, drive)
+    nearest: tuple[float, float, float, Drive] | None = None  # (offset, distance, gap, drive)
     for k in range(_DIRECTIONS):
         ang = 2.0 * math.pi * k / _DIRECTIONS
         ux, uy = round(math.cos(ang), 12), round(math.sin(ang), 12)
@@ -102,6 +114,16 @@ def plan_clearing(px: F64, py: F64, half_length: float, half_width: float,
             cand = (float(steps[-1]), float(gaps[-1]), drive)
         if _better(cand, best, need):
             best = cand
+        if toward is not None and reach.size:
+            off = np.hypot(toward[0] - steps[reach] * ux, toward[1] - steps[reach] * uy)
+            i = int(np.argmin(off))  # the shortest of equally near ones
+            d = float(steps[reach[i]])
+            if (nearest is None or float(off[i]) < nearest[0] - 1e-12) and (
+                    usable is None or usable(drive, d / cfg.speed)):
+                nearest = (float(off[i]), d, float(gaps[reach[i]]), drive)
+    if nearest is not None:
+        _, distance, gap, drive = nearest
+        return ClearingPlan(drive, distance / cfg.speed, gap)
     if best is None or best[1] < gap0 + cfg.min_gain:
         return None
     distance, gap, drive = best

@@ -154,6 +154,10 @@ class BackoffConfig:
     gate_extra: float = 0.02  # m beyond the gate's free ring that a clearing move aims for
     boxed_cancels: int = 3  # clearance/e-stop cancels in a row, no step completed: boxed in
     boxed_gain: float = 0.05  # m a boxed-in robot widens its smallest gap by
+    # a boxed-in robot's move ends as near the task state's next route node as it can (among
+    # the moves that widen the gap enough) instead of being the shortest: backing straight
+    # off, it returned to the same spot beside a doorway's jamb until the timeout
+    boxed_toward_node: bool = True
     # K = 0 (risk budget) this many times in a row with the robot still: re-sensing in place
     # changes nothing, so a robot nearer than ``risk_gap`` to a return is moved away first
     risk_refusals: int = 5

@@ -376,7 +376,11 @@ class Runtime:
             if self._boxed >= self.config.backoff.boxed_cancels:
                 self._boxed = 0
                 gap = float(self._clearance.scan(obs).gap.min())
-                self._start_clearing(obs, veto, gap + self.config.backoff.boxed_gain)
+                node = self._tasks.state.next_node
+                toward = (node.dx, node.dy) if (
+                    node is not None and self.config.backoff.boxed_toward_node) else None
+                self._start_clearing(obs, veto, gap + self.config.backoff.boxed_gain,
+                                     toward=toward)
         return stop
 
     # ------------------------------------------------------------ clearing moves
@@ -392,9 +396,11 @@ class Runtime:
             self._start_clearing(obs, veto, cfg.risk_gap)
 
     def _start_clearing(self, obs: Observation, reason: VetoCode, need: float = 0.0,
-                        retry: float | None = None) -> None:
-        """Plan a clearing move towards a free gap of ``need`` m or, with ``retry``, straight
-        on that far so a failed mode change may be retried (none when impossible)."""
+                        retry: float | None = None,
+                        toward: tuple[float, float] | None = None) -> None:
+        """Plan a clearing move towards a free gap of ``need`` m (ending as near ``toward``,
+        a body-frame point, as it can) or, with ``retry``, straight on that far so a failed
+        mode change may be retried (none when impossible)."""
         cfg = self.config.backoff
         if not cfg.enabled or obs.proprio.transition_active:
             return
@@ -405,8 +411,10 @@ class Runtime:
                                    limits, cfg)
         else:
             geom = self._clearance.scan(obs)
-            plan = plan_clearing(geom.px, geom.py, self.robot.length / 2.0,
-                                 self.robot.width / 2.0, limits, need, cfg)
+            plan = plan_clearing(
+                geom.px, geom.py, self.robot.length / 2.0, self.robot.width / 2.0, limits,
+                need, cfg, toward, lambda drive, s: not self._clearance.emergency(obs, drive)
+                and self._clearance.swept_clear(obs, drive, s))
         if plan is not None:
             self._clearing = ClearingMove(plan, reason)
 

@@ -155,8 +155,9 @@ class BackoffConfig:
     boxed_cancels: int = 3  # clearance/e-stop cancels in a row, no step completed: boxed in
     boxed_gain: float = 0.05  # m a boxed-in robot widens its smallest gap by
     # a boxed-in robot's move ends as near the task state's next route node as it can (among
-    # the moves that widen the gap enough) instead of being the shortest: backing straight
-    # off, it returned to the same spot beside a doorway's jamb until the timeout
+    # the moves that widen the gap enough and pass the e-stop and swept checks) instead of
+    # being the shortest: backing straight off, it came back to the same spot beside a
+    # doorway's jamb until the timeout
     boxed_toward_node: bool = True
     # K = 0 (risk budget) this many times in a row with the robot still: re-sensing in place
     # changes nothing, so a robot nearer than ``risk_gap`` to a return is moved away first

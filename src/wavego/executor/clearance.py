@@ -200,6 +200,11 @@ class ClearanceChecker:
                                   max(inflate, 0.01))
         return not blocked(px, py, xs, ys, np.cos(th), np.sin(th), hl, hw)
 
+    def move_clear(self, obs: Observation, drive: Drive, hold: float) -> bool:
+        """Neither the emergency stop nor the swept check stops ``drive`` held for ``hold`` s:
+        what a clearing move runs under, asked of a candidate before it is chosen."""
+        return not self.emergency(obs, drive) and self.swept_clear(obs, drive, hold)
+
     def ring_clear(self, obs: Observation, distance: float) -> bool:
         """True when no beam returns within ``distance`` of the footprint edge."""
         geom = self.scan(obs)

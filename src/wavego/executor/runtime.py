@@ -20,6 +20,7 @@ loop keeps running.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -375,12 +376,11 @@ class Runtime:
             self._boxed += 1
             if self._boxed >= self.config.backoff.boxed_cancels:
                 self._boxed = 0
+                cfg = self.config.backoff
                 gap = float(self._clearance.scan(obs).gap.min())
-                node = self._tasks.state.next_node
-                toward = (node.dx, node.dy) if (
-                    node is not None and self.config.backoff.boxed_toward_node) else None
-                self._start_clearing(obs, veto, gap + self.config.backoff.boxed_gain,
-                                     toward=toward)
+                node = self._tasks.state.next_node if cfg.boxed_toward_node else None
+                self._start_clearing(obs, veto, gap + cfg.boxed_gain,
+                                     toward=None if node is None else (node.dx, node.dy))
         return stop
 
     # ------------------------------------------------------------ clearing moves
@@ -411,10 +411,9 @@ class Runtime:
                                    limits, cfg)
         else:
             geom = self._clearance.scan(obs)
-            plan = plan_clearing(
-                geom.px, geom.py, self.robot.length / 2.0, self.robot.width / 2.0, limits,
-                need, cfg, toward, lambda drive, s: not self._clearance.emergency(obs, drive)
-                and self._clearance.swept_clear(obs, drive, s))
+            plan = plan_clearing(geom.px, geom.py, self.robot.length / 2.0,
+                                 self.robot.width / 2.0, limits, need, cfg, toward,
+                                 functools.partial(self._clearance.move_clear, obs))
         if plan is not None:
             self._clearing = ClearingMove(plan, reason)
 
@@ -428,9 +427,8 @@ class Runtime:
             self._drop_predictions(c.reason)
             return self._new_stop(obs, VetoCode.OK, "clearing move done")
         stale = not fresh(obs, self.config.freshness)
-        blocked = stale or self._clearance.emergency(obs, drive) or not (
-            self._clearance.swept_clear(obs, drive, left)
-            and self.robot.limits[obs.mode].admits(drive))
+        blocked = stale or not (self._clearance.move_clear(obs, drive, left)
+                                and self.robot.limits[obs.mode].admits(drive))
         if blocked:
             veto = VetoCode.STALE_SENSING if stale else VetoCode.CLEARANCE
             self._clearing = None

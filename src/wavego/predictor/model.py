@@ -139,6 +139,12 @@ class MLP(nn.Module):
         out: Tensor = self.fc2(F.gelu(self.fc1(x)))
         return out
 
+    def direct(self, x: Tensor) -> Tensor:
+        """`forward`'s ops without nn.Module's per-call dispatch (bit for bit the same), for
+        a loop that steps a small MLP many times (NWM + CEM's rollout)."""
+        return F.linear(F.gelu(F.linear(x, self.fc1.weight, self.fc1.bias)),
+                        self.fc2.weight, self.fc2.bias)
+
 
 class CrossBlock(nn.Module):
     """Pre-norm cross-attention (queries: visual tokens, keys: context tokens) + MLP."""

@@ -104,14 +104,11 @@ class LatentWorldModel(nn.Module):
         """z0 (P, D), c (P, C), normalised actions (P, H, 4) -> ẑ_{t+1..t+H} (P, H, D)."""
         z, out = z0, []
         d = self.cfg.latent_dim
-        # f = self.dynamics's ops called directly: CEM runs this loop ~130 times a plan, and
-        # nn.Module's per-call dispatch was a fifth of its time (the same ops, bit for bit:
-        # tests/baselines/test_nwm_cem.py)
-        fc1, fc2 = self.dynamics.fc1, self.dynamics.fc2
+        # f without nn.Module's dispatch: CEM runs this loop ~130 times a plan, and the
+        # dispatch was a fifth of its time (bit for bit: tests/baselines/test_nwm_rollout.py)
         for k in range(actions.shape[1]):
             u = torch.cat([z, actions[:, k], c + self.step[k]], dim=-1)  # (P, D + 4 + C)
-            f = F.linear(F.gelu(F.linear(u, fc1.weight, fc1.bias)), fc2.weight, fc2.bias)
-            z = F.layer_norm(z + f, (d,))
+            z = F.layer_norm(z + self.dynamics.direct(u), (d,))
             out.append(z)
         return torch.stack(out, dim=1)  # (P, H, D)
 

@@ -22,9 +22,9 @@ CUES=$(python -c 'import hashlib; from wavego.risk.cues import SCALAR_CUES as C,
 print(hashlib.sha256(repr((S, C)).encode()).hexdigest()[:8])')
 D=data/risk/$ID-cues$CUES
 wavego risk collect --split train --episodes 100 --workers "$W" --checkpoint "$CKPT" --out "$D/train" --no-progress
-wavego risk collect --split calib --episodes 60 --workers "$W" --checkpoint "$CKPT" --out "$D/calib" --no-progress
+wavego risk collect --split calib --episodes 100 --workers "$W" --checkpoint "$CKPT" --out "$D/calib" --no-progress
 for s in id scene_ood dynamic_ood; do
-  wavego risk collect --split "$s" --episodes 16 --workers "$W" --checkpoint "$CKPT" --out "$D/$s" --no-progress
+  wavego risk collect --split "$s" --episodes 48 --workers "$W" --checkpoint "$CKPT" --out "$D/$s" --no-progress
 done
 wavego calibrate --train "$D/train" --calib "$D/calib" \
   --test "$D/id" --test "$D/scene_ood" --test "$D/dynamic_ood" \

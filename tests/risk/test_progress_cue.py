@@ -63,7 +63,10 @@ def test_the_earlier_features_do_not_depend_on_the_new_cues() -> None:
         np.testing.assert_array_equal(x[:, :EARLIER], xs[0][:, :EARLIER])
     un = FEATURES.index("unprogress")
     assert xs[0][:, un].max() < 0.01 and xs[1][:, un].min() == 1.0  # away: no progress
-    assert not xs[2][:, EARLIER:].any()  # no node: every progress feature 0
+    progress = [FEATURES.index(n) for n in ("progress", "unprogress", "unprogress_late",
+                                            "node_known", "progress_first",
+                                            "unprogress_first")]
+    assert not xs[2][:, progress].any()  # no node: every progress feature 0
 
 
 def _model(f: int) -> HazardModel:

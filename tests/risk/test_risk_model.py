@@ -151,6 +151,27 @@ def test_design_has_one_column_per_feature_and_is_finite() -> None:
     assert x.shape == (4, HORIZON, len(FEATURES)) and np.isfinite(x).all()
 
 
+
+def test_first_window_columns_are_their_feature_at_the_first_stall_offset_only() -> None:
+    """A stall is first observable at j = LATE_FROM and judged on the window 1..LATE_FROM:
+    each `FIRST_WINDOW` feature gets a column equal to it there and 0 at every other j, and
+    the columns before them are those of the earlier list (an older artifact reads them)."""
+    from wavego.risk.model import FEATURES, FIRST_WINDOW, LATE_FROM
+
+    rng = np.random.default_rng(4)
+    step = rng.normal(size=(3, HORIZON, len(STEP_CUES)))
+    step[..., 0] = np.abs(step[..., 0])
+    scalar = np.abs(rng.normal(size=(3, len(SCALAR_CUES))))
+    x = design(step, scalar)
+    j = np.arange(1, HORIZON + 1)
+    for name in FIRST_WINDOW:
+        first = x[..., FEATURES.index(f"{name}_first")]
+        base = x[..., FEATURES.index(name)]
+        np.testing.assert_array_equal(first[:, j == LATE_FROM], base[:, j == LATE_FROM])
+        assert not first[:, j != LATE_FROM].any()
+    assert FEATURES[-len(FIRST_WINDOW):] == tuple(f"{n}_first" for n in FIRST_WINDOW)
+    assert x[:, LATE_FROM - 1, FEATURES.index("slow_first")].any()  # not a column of zeros
+
 def test_ece_is_zero_for_perfect_frequencies_and_large_when_wrong() -> None:
     p = np.repeat([0.05, 0.55], 1000)
     y = np.concatenate([np.arange(1000) < 50, np.arange(1000) < 550]).astype(float)

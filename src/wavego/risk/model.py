@@ -29,6 +29,10 @@ _C = {n: i for i, n in enumerate(SCALAR_CUES)}
 LATE_FROM = 8  # offsets from which a stall can be observed (FailureConfig.stall_window)
 GAP_SCALE = 0.25  # m: proximity feature exp(−gap / scale)
 
+# features that also get a column of their own at the first stall-observable offset
+FIRST_WINDOW: tuple[str, ...] = ("slow", "unprogress", "path", "progress", "speed",
+                                 "proximity_min", "disagreement", "entropy")
+
 FEATURES: tuple[str, ...] = (
     "disagreement", "disagreement_max", "entropy", "entropy_max",
     "proximity", "proximity_min", "contact", "proximity_late",
@@ -38,7 +42,12 @@ FEATURES: tuple[str, ...] = (
     "lidar_age", "rgbd_age", "speed", "still_late",
     # progress toward the next node (route memory); 0 where c_t names none (node_known 0)
     "progress", "unprogress", "unprogress_late", "node_known",
+    # the same plan features at the first offset a stall can be seen (j = LATE_FROM) only:
+    # that stall is judged on the whole window 1..LATE_FROM from the replanning time, a later
+    # one on a window that slid past progress already made, so the two get their own effects
+    *(f"{n}_first" for n in FIRST_WINDOW),
 )
+_BASE = FEATURES[: len(FEATURES) - len(FIRST_WINDOW)]
 PROGRESS_RATE = 0.1  # m/s: planned progress rate below which "unprogress" nears 1
 
 
@@ -78,6 +87,8 @@ def design(step: np.ndarray, scalar: np.ndarray) -> F64:
         np.minimum(speed, 2.0), np.exp(-speed / 0.05) * late,
         *_progress(step[..., _S["progress"]], scalar[:, _C["node_known"]], j, late),
     ]
+    first = (j == LATE_FROM).astype(np.float64)
+    cols += [cols[_BASE.index(n)] * first for n in FIRST_WINDOW]
     out: F64 = np.stack(cols, axis=-1).astype(np.float64)
     return out
 

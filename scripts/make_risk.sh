@@ -3,7 +3,8 @@
 # current predictor checkpoint: on-policy risk-label collections of train, calib and the three
 # test suites, then `wavego calibrate` with its closed-loop δ / θ sweeps on calib episodes.
 # Run from the repository root with the venv active. WORKERS=2 (default) uses both cores;
-# about 45 minutes on 2 idle cores (SWEEP=200, THETA_SWEEP=40). Collections live under
+# about 23 minutes on 2 idle cores (SWEEP=200, THETA_SWEEP=40; on 2026-12-21 the collections
+# took 5.5 min, `wavego calibrate` and its sweeps 17.4). Collections live under
 # data/risk/<predictor hash>-cues<cue-list hash>/, so
 # re-running after a crash resumes them, and a retrained predictor (or a changed cue list) gets
 # fresh folders.

@@ -20,6 +20,7 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # before numpy: the report's BLAS threads
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -30,9 +31,8 @@ from wavego.risk.model import FEATURES, FIRST_WINDOW
 
 
 def _columns(data: Dataset, keep: int) -> Dataset:
-    return Dataset(data.name, np.ascontiguousarray(data.x[..., :keep]), data.fail_j,
-                   data.n_obs, data.episode, data.causes, data.step, data.episodes,
-                   data.ep_success)
+    """``data`` reading only its first ``keep`` feature columns."""
+    return dataclasses.replace(data, x=np.ascontiguousarray(data.x[..., :keep]))
 
 
 def main() -> None:

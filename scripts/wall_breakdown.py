@@ -32,22 +32,23 @@ def main() -> None:
     table = args.folder / "episodes.csv"
     if not table.is_file():
         raise SystemExit(f"no episodes.csv in {args.folder}")
+    # method -> [episodes, timeouts, worker s, worker s in timeouts]
     per: dict[str, list[float]] = defaultdict(lambda: [0, 0, 0.0, 0.0])
+
+    def add(method: str, wall: float, timed_out: bool) -> None:
+        acc = per[method]
+        acc[0] += 1
+        acc[1] += timed_out
+        acc[2] += wall
+        acc[3] += wall * timed_out
+
     with table.open() as fh:
         for row in csv.DictReader(fh):
-            acc = per[row["method"]]
-            wall, timed_out = float(row["wall_s"]), row["timed_out"] == "True"
-            acc[0] += 1
-            acc[1] += timed_out
-            acc[2] += wall
-            acc[3] += wall * timed_out
+            add(row["method"], float(row["wall_s"]), row["timed_out"] == "True")
     for res in sorted(args.folder.glob("runs-image/*/*/episodes/*/result.json")):
         r = json.loads(res.read_text())
-        acc = per[f"{res.parents[2].name} (image goal)"]
-        acc[0] += 1
-        acc[1] += bool(r["metrics"]["timed_out"])
-        acc[2] += float(r["wall_s"])
-        acc[3] += float(r["wall_s"]) * bool(r["metrics"]["timed_out"])
+        add(f"{res.parents[2].name} (image goal)", float(r["wall_s"]),
+            bool(r["metrics"]["timed_out"]))
     total = sum(a[2] for a in per.values())
     print(f"{'method':<28} {'episodes':>8} {'timeouts':>8} {'worker s':>9} {'share':>6} "
           f"{'in timeouts':>11}")

@@ -47,7 +47,6 @@ FEATURES: tuple[str, ...] = (
     # one on a window that slid past progress already made, so the two get their own effects
     *(f"{n}_first" for n in FIRST_WINDOW),
 )
-_BASE = FEATURES[: len(FEATURES) - len(FIRST_WINDOW)]
 PROGRESS_RATE = 0.1  # m/s: planned progress rate below which "unprogress" nears 1
 
 
@@ -88,7 +87,7 @@ def design(step: np.ndarray, scalar: np.ndarray) -> F64:
         *_progress(step[..., _S["progress"]], scalar[:, _C["node_known"]], j, late),
     ]
     first = (j == LATE_FROM).astype(np.float64)
-    cols += [cols[_BASE.index(n)] * first for n in FIRST_WINDOW]
+    cols += [cols[FEATURES.index(n)] * first for n in FIRST_WINDOW]  # the base column
     out: F64 = np.stack(cols, axis=-1).astype(np.float64)
     return out
 

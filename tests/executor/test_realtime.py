@@ -126,3 +126,16 @@ def test_overrun_is_counted_audited_and_missed_periods_skipped() -> None:
     assert seen[0].tick == 4 and seen[0].skipped >= 2  # 70 ms late: 3 periods missed whole
     periods = [b - a for a, b in zip(stats.starts, stats.starts[1:], strict=False)]
     assert sum(p < 0.005 for p in periods) <= 1  # no burst of catch-up ticks
+
+
+def test_loop_reports_the_policy_it_ran_under() -> None:
+    with _runtime(ConstPredictor()) as rt:
+        plain = run_ticks(rt, _Paced(PointBot()), period=0.02, stop=_never, max_ticks=3)
+    assert plain.ticks == 3 and plain.realtime.requested is None
+    assert not plain.realtime.granted
+    with _runtime(ConstPredictor()) as rt:
+        fifo = run_ticks(rt, _Paced(PointBot()), period=0.02, stop=_never, max_ticks=3,
+                         rt_priority=50)
+    # granted where the OS allows it (root, CAP_SYS_NICE); otherwise the loop ran anyway
+    assert fifo.ticks == 3 and fifo.realtime.requested == 50
+    assert fifo.realtime.granted or fifo.realtime.reason

@@ -25,7 +25,7 @@ from wavego.assembly import PREDICTORS, RunConfig, Setting
 from wavego.cli._common import add_episode_args, load_episodes
 from wavego.deploy.dds_link import DdsLink
 from wavego.deploy.ros2_node import Ros2Topics
-from wavego.deploy.run import PLANTS, deploy_episode
+from wavego.deploy.run import DEFAULT_RT_PRIORITY, PLANTS, deploy_episode
 from wavego.deploy.zenoh_link import DEFAULT_ENDPOINT, ZenohLink
 
 
@@ -52,6 +52,9 @@ def main(argv: Sequence[str]) -> int:
                    help="seconds to wait for the robot's sensor topics at start")
     p.add_argument("--max-s", type=float, default=None, help="stop after this many seconds")
     p.add_argument("--out", type=Path, default=Path("runs/deploy"), help="output folder")
+    p.add_argument("--rt-priority", type=int, default=DEFAULT_RT_PRIORITY,
+                   help="SCHED_FIFO priority of the tick thread, 1-99 (0: normal "
+                        "scheduling; refused without CAP_SYS_NICE, then the run says so)")
     p.add_argument("--no-record", action="store_true",
                    help="do not write OUT/deploy.mcap (commands, sensors, executor decisions)")
     args = p.parse_args(list(argv))
@@ -63,7 +66,11 @@ def main(argv: Sequence[str]) -> int:
                        link=ZenohLink(args.endpoint, args.domain),
                        topics=Ros2Topics(stamped_cmd=args.stamped_cmd), wait_s=args.wait_s,
                        max_s=args.max_s, dds=DdsLink(args.iface, args.dds_domain),
-                       record=not args.no_record)
+                       record=not args.no_record,
+                       rt_priority=args.rt_priority or None)
+    if r.realtime["requested"] is not None and not r.realtime["granted"]:
+        print(f"warning: the tick ran under normal scheduling: {r.realtime['reason']}",
+              file=sys.stderr, flush=True)
     print(f"{r.episode_id}: done={r.done_declared} ticks={r.ticks} overruns={r.overruns} "
           f"period p50/p99={r.period_p50_ms:.2f}/{r.period_p99_ms:.2f} ms "
           f"jitter p99={r.jitter_p99_ms:.2f} ms late_predictions={r.late_predictions} "

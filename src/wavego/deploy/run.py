@@ -11,7 +11,9 @@ built here: the goal image, the route memory and, for the reference predictor, t
 Writes ``audit.jsonl`` (every dispatch and rejection), ``timing.jsonl`` (every overrun),
 ``deploy.mcap`` (commands, sensors and executor decisions, `recording.McapRecorder`; off
 with ``record=False``) and ``deploy.json`` (counters, loop timing, plug-in latencies, the
-plant's repairs, the recorded message counts).
+plant's repairs, the recorded message counts, the tick thread's scheduling policy). The tick
+thread asks for ``SCHED_FIFO`` (`wavego.executor.scheduling`): without it the 50 Hz tick
+waits behind the predictor, the middleware and the served simulator for a core.
 """
 
 from __future__ import annotations
@@ -58,6 +60,7 @@ if TYPE_CHECKING:
     from wavego.deploy.unitree_serve import UnitreeTopics
 
 PLANTS = ("ros2", "unitree", "sim")
+DEFAULT_RT_PRIORITY = 50  # SCHED_FIFO priority of the tick thread (ros2_control's default)
 
 
 class _WirePlant(Protocol):
@@ -104,6 +107,8 @@ class DeployResult:
     runtime: dict[str, Any]
     plant_counters: dict[str, Any]
     recorded: dict[str, int]  # deploy.mcap: messages per channel ({} when not recording)
+    # the tick thread's scheduling: SCHED_FIFO asked for / given, and why not
+    realtime: dict[str, Any]
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -140,8 +145,11 @@ def deploy_episode(episode: EpisodeSpec, config: RunConfig, plant_name: str, out
                    wait_s: float = 5.0, max_s: float | None = None,
                    wall: WallClockConfig | None = None, dds: DdsLink | None = None,
                    unitree_topics: UnitreeTopics | None = None,
-                   record: bool = True) -> DeployResult:
-    """Run ``episode`` on the plant ``plant_name`` in wall-clock time; see the module doc."""
+                   record: bool = True,
+                   rt_priority: int | None = DEFAULT_RT_PRIORITY) -> DeployResult:
+    """Run ``episode`` on the plant ``plant_name`` in wall-clock time; see the module doc.
+    The tick thread runs under ``SCHED_FIFO`` at ``rt_priority`` where the OS allows it
+    (None: the normal policy); ``deploy.json``'s ``realtime`` says what it got."""
     if plant_name not in PLANTS:
         raise ConfigError("plant", plant_name, f"must be one of {PLANTS}")
     out.mkdir(parents=True, exist_ok=True)
@@ -209,7 +217,7 @@ def deploy_episode(episode: EpisodeSpec, config: RunConfig, plant_name: str, out
             limit = episode.timeout_s if max_s is None else min(max_s, episode.timeout_s)
             stats = _run_ticks(rt, plant, period=tick, stop=finished,
                                max_ticks=int(limit / tick), on_tick=published,
-                               on_overrun=overrun)
+                               on_overrun=overrun, rt_priority=rt_priority)
             done = rt.task_state.subgoal is Subgoal.DONE
             if done and ros is not None:
                 for _ in range(3):  # one sample may be lost while the link settles
@@ -226,7 +234,8 @@ def deploy_episode(episode: EpisodeSpec, config: RunConfig, plant_name: str, out
                 runtime=rt.counters.to_dict(),
                 plant_counters=_counters(ros) if ros is not None
                 else cast(SimWirePlant, plant).plant.counters.to_dict(),
-                recorded=dict(recorder.counts) if recorder is not None else {})
+                recorded=dict(recorder.counts) if recorder is not None else {},
+                realtime=asdict(stats.realtime))
     finally:
         if recorder is not None:
             recorder.close()

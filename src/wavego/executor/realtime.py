@@ -42,6 +42,7 @@ from wavego.executor.protocols import (
     RiskEstimator,
 )
 from wavego.executor.runtime import Runtime, _Pending, _Raised
+from wavego.executor.scheduling import Grant, normal_policy, realtime
 from wavego.executor.selectors import PrefixSelector
 from wavego.executor.task import NOT_DUE, TaskTracker, call_reasoner
 from wavego.executor.task import _Pending as _TaskPending
@@ -67,7 +68,9 @@ class Worker:
     """One daemon thread that runs calls in the order they were handed over."""
 
     def __init__(self, name: str) -> None:
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix=name)
+        # under the normal policy even when started by a real-time tick thread
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix=name,
+                                        initializer=normal_policy)
         self.latencies: list[float] = []  # wall-clock seconds of each finished call
         self._lock = threading.Lock()
 
@@ -209,9 +212,11 @@ class Overrun:
 
 @dataclass
 class LoopStats:
-    """What the loop measured: tick start times, tick durations, overruns."""
+    """What the loop measured: tick start times, tick durations, overruns, and the
+    scheduling policy it ran under."""
 
     period: float
+    realtime: Grant = field(default_factory=lambda: Grant(None, False, "not requested"))
     starts: list[float] = field(default_factory=list)
     durations: list[float] = field(default_factory=list)
     overruns: list[Overrun] = field(default_factory=list)
@@ -229,12 +234,25 @@ def run_ticks(runtime: Runtime, plant: WirePlant, *, period: float,
               stop: Callable[[Observation, Command], bool], max_ticks: int,
               on_tick: Callable[[Observation, Command], None] | None = None,
               on_overrun: Callable[[Overrun], None] | None = None,
-              clock: Callable[[], float] = time.monotonic) -> LoopStats:
+              clock: Callable[[], float] = time.monotonic,
+              rt_priority: int | None = None) -> LoopStats:
     """Tick ``runtime`` on ``plant`` every ``period`` s until ``stop`` says so or
-    ``max_ticks`` ticks ran; returns the loop's measurements."""
+    ``max_ticks`` ticks ran; returns the loop's measurements. With ``rt_priority`` the
+    calling thread runs the loop under ``SCHED_FIFO`` at that priority where the OS allows
+    it (`wavego.executor.scheduling`; ``stats.realtime`` says whether it did)."""
     if not (math.isfinite(period) and period > 0):
         raise ConfigError("period", period, "must be a positive number of seconds")
-    stats = LoopStats(period)
+    with realtime(rt_priority) as grant:
+        return _loop(runtime, plant, LoopStats(period, grant), stop, max_ticks, on_tick,
+                     on_overrun, clock)
+
+
+def _loop(runtime: Runtime, plant: WirePlant, stats: LoopStats,
+          stop: Callable[[Observation, Command], bool], max_ticks: int,
+          on_tick: Callable[[Observation, Command], None] | None,
+          on_overrun: Callable[[Overrun], None] | None,
+          clock: Callable[[], float]) -> LoopStats:
+    period = stats.period
     due = clock()
     for k in range(max_ticks):
         now = clock()

@@ -159,6 +159,25 @@ def test_episode_table_matches_the_frames(export: dict[str, Path]) -> None:
     assert end == data.num_rows
 
 
+def test_episode_rows_carry_their_own_stats(export: dict[str, Path]) -> None:
+    root = export["out"]
+    rows = pq.read_table(root / "meta" / "episodes" / "chunk-000" / "file-000.parquet"
+                         ).to_pylist()
+    data = pq.read_table(root / "data" / "chunk-000" / "file-000.parquet")
+    action, state = _column(data, "action"), _column(data, "observation.state")
+    whole = json.loads((root / "meta" / "stats.json").read_text())
+    for r in rows:
+        lo, hi = r["dataset_from_index"], r["dataset_to_index"]
+        assert np.allclose(r["stats/action/mean"], action[lo:hi].mean(0))
+        assert np.allclose(r["stats/action/q90"], np.quantile(action[lo:hi], 0.9, axis=0))
+        assert np.allclose(r["stats/observation.state/max"], state[lo:hi].max(0))
+        assert r["stats/action/count"] == [hi - lo]
+        assert np.array(r["stats/observation.images.rgb/mean"]).shape == (3, 1, 1)
+        assert {k.split("/")[1] for k in r if k.startswith("stats/")} == set(whole)
+    # every episode's extremes lie inside the dataset's
+    assert min(min(r["stats/action/min"]) for r in rows) == min(whole["action"]["min"])
+
+
 def test_export_refuses_a_folder_that_is_not_a_collection(
         tmp_path: Path, export: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["export", "lerobot", "--data", str(tmp_path), "--out",

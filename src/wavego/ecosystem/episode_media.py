@@ -187,7 +187,7 @@ def render_frames(media: EpisodeMedia, dpi: int = 100) -> Any:
             ax.set_title(title, fontsize=9)
             ax.axis("off")
     caption = fig.text(0.01, 0.01, "", fontsize=8, family="monospace")
-    fig.tight_layout(rect=(0, 0.1, 1, 1))
+    fig.tight_layout(rect=(0, 0.1, 1, 0.96))  # room for the map title above its square
     ts = np.array([f.t for f in media.frames])
     xy = np.array([f.xy for f in media.frames])
     vpts = media.veto_points()

@@ -11,7 +11,9 @@ written here with pyarrow and av, since `lerobot` itself does not install beside
 * ``meta/tasks.parquet`` — the task strings (index ``task``) and their ``task_index``;
 * ``meta/episodes/chunk-000/file-000.parquet`` — one row per episode: length, its frame range
   (``dataset_from_index`` / ``dataset_to_index``), data/video file indices, video timestamps,
-  and the collection's own annotations (``wavego/*``: id, source folder, success, ...);
+  the episode's own statistics (``stats/<feature>/<min|max|mean|std|count|q01…q99>``, as in
+  stats.json) and the collection's own annotations (``wavego/*``: id, source folder,
+  success, ...);
 * ``data/chunk-000/file-000.parquet`` — one row per frame;
 * ``videos/<key>/chunk-000/file-000.mp4`` — H.264 per camera (``observation.images.rgb`` and
   the goal image repeated on every frame, ``observation.images.goal``), episodes back to back.
@@ -270,6 +272,7 @@ def export_lerobot(data: Sequence[str | Path], out: str | Path) -> LeRobotExport
             videos = {k: _VideoWriter(root / VIDEO_PATH.format(
                 video_key=k, chunk_index=0, file_index=0), side, fps) for k in VIDEO_KEYS}
         goal = np.broadcast_to(ep.goal, (n, *ep.goal.shape))
+        ep_stats = Stats()
         row = {"episode_index": ep_index, "tasks": [TASK], "length": n,
                "dataset_from_index": frames, "dataset_to_index": frames + n,
                "data/chunk_index": 0, "data/file_index": 0,
@@ -281,13 +284,18 @@ def export_lerobot(data: Sequence[str | Path], out: str | Path) -> LeRobotExport
                     f"videos/{key}/from_timestamp": v.frames / fps,
                     f"videos/{key}/to_timestamp": (v.frames + n) / fps}
             v.write(imgs)
-            stats.add_image(key, imgs)
+            for acc in (stats, ep_stats):
+                acc.add_image(key, imgs)
         t = np.arange(n, dtype=np.int64)
         cols |= {"timestamp": (t / fps).astype(np.float32), "frame_index": t,
                  "episode_index": np.full(n, ep_index, np.int64),
                  "index": frames + t, "task_index": np.zeros(n, np.int64)}
         for key, values in cols.items():
-            stats.add(key, values)
+            for acc in (stats, ep_stats):
+                acc.add(key, values)
+        # the episode's own figures, as LeRobot's `flatten_dict({"stats": ...})` names them
+        row |= {f"stats/{key}/{name}": value for key, figs in ep_stats.to_dict().items()
+                for name, value in figs.items()}
         table = pa.table({k: _arrow_column(cols[k]) for k in feats if k in cols})
         if writer is None:
             path = root / DATA_PATH.format(chunk_index=0, file_index=0)

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
+import pytest
 
 from wavego.cli.main import main as cli_main
 from wavego.eval.reaction import CountingAudit, ReactionMonitor
@@ -50,10 +52,12 @@ class NoRisk:
         return np.full(16, 1e-3)
 
 
-def _scripted(interruption: bool) -> tuple[Runtime, ReactionMonitor, World, SimPlant]:
+def _scripted(interruption: bool, mover: MovingObstacle | None = None,
+              ticks: int = 250) -> tuple[Runtime, ReactionMonitor, World, SimPlant]:
     # a mover waits beside the corridor, then crosses it 1.6 m ahead of the robot
-    mover = MovingObstacle(radius=0.2, height=1.0, rgba=(0.9, 0.2, 0.2, 1.0),
-                           waypoints=((2.6, 1.7), (2.6, -1.7)), speed=2.5, start_time=APPEAR)
+    mover = mover or MovingObstacle(radius=0.2, height=1.0, rgba=(0.9, 0.2, 0.2, 1.0),
+                                    waypoints=((2.6, 1.7), (2.6, -1.7)), speed=2.5,
+                                    start_time=APPEAR)
     scene = Scene("T", 0, (-1.0, -2.0, 9.0, 2.0), (Room(-1.0, -2.0, 9.0, 2.0),), (), (),
                   (0.5, 0.5, 0.5))
     world = World(scene, (0.0, 0.0, 0.0), [mover], SimConfig(), np.random.default_rng(0))
@@ -69,7 +73,7 @@ def _scripted(interruption: bool) -> tuple[Runtime, ReactionMonitor, World, SimP
                       audit=klog)
     monitor = ReactionMonitor(world)
     cmd = None
-    for _ in range(250):
+    for _ in range(ticks):
         obs = plant.tick(cmd)
         monitor.observed(obs, cmd, runtime.pending())
         cmd = runtime.tick(obs)
@@ -110,6 +114,32 @@ def test_obstacle_without_interruption_runs_to_prefix_end() -> None:
                and r.kind is CommandKind.DRIVE and not r.rejected]
     estop = any(r.veto is VetoCode.ESTOP and r.prediction_id == ev.prediction_id for r in recs)
     assert estop or max(offsets) == 15
+
+
+def test_event_on_a_new_reading_is_not_a_contact() -> None:
+    _, monitor, _, _ = _scripted(False)
+    assert monitor.events and not monitor.events[0].at_contact
+    assert monitor.events[0].hit_step > 0  # met further down the prefix
+
+
+@pytest.mark.parametrize(("post_x", "contact"), [(0.3, True), (1.2, False)])
+def test_event_opened_with_the_footprint_on_an_obstacle_is_marked_a_contact(
+        post_x: float, contact: bool) -> None:
+    # a post on the robot's nose (or 1.2 m ahead) and a pending drive straight at it
+    post = MovingObstacle(radius=0.2, height=1.0, rgba=(0.9, 0.2, 0.2, 1.0),
+                          waypoints=((post_x, 0.0), (post_x, 0.01)), speed=0.001,
+                          start_time=0.0)
+    scene = Scene("T", 0, (-1.0, -2.0, 9.0, 2.0), (Room(-1.0, -2.0, 9.0, 2.0),), (), (),
+                  (0.5, 0.5, 0.5))
+    world = World(scene, (0.0, 0.0, 0.0), [post], SimConfig(), np.random.default_rng(0))
+    obs = SimPlant(world).tick(None)
+    monitor = ReactionMonitor(world)
+    driving = SimpleNamespace(moving=True, prediction_id=1, command_id=1)
+    monitor.observed(obs, driving, (((0.5, 0.0, 0.0), 0.1),) * 16)  # type: ignore[arg-type]
+    monitor.finish()
+    ev, = monitor.events
+    assert ev.at_contact is contact and ev.to_dict()["at_contact"] is contact
+    assert (ev.hit_step == 0) if contact else (ev.hit_step > 0)
 
 
 def test_cli_run_writes_result_and_complete_audit(tmp_path: Path) -> None:

@@ -18,6 +18,7 @@ the mover is still out of sight).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -44,6 +45,9 @@ class ReactionEvent:
     pending_steps: int
     published_t: float | None  # publication of the stop or replacement (None: never)
     response: str | None  # "stop", "event" or "replacement"
+    # the true footprint already met the obstacle at the robot's pose when the event opened:
+    # a contact the runtime drove on into, not a new reading invalidating what was pending
+    at_contact: bool = False
 
     @property
     def latency(self) -> float | None:
@@ -110,12 +114,15 @@ class ReactionMonitor:
         sensor = "lidar" if lidar_new and obs.lidar_stamp >= capture else "rgbd"
         delivered = capture + (self._lat[0] if sensor == "lidar" else self._lat[1])
         self.checks += 1
-        hit = self._first_hit(pending, capture)
+        oracle = self._oracle(capture)
+        w = self.world
+        hit = oracle.first_hit_timed(w.pose(), w.mode, w.time, pending)
         if hit is None:
             return
+        contact = oracle.pose_hits(w.pose(), w.mode, w.time)
         self._open = _Open(ReactionEvent(min(delivered, obs.t), obs.t, sensor,
                                          last.prediction_id, last.command_id, hit,
-                                         len(pending), None, None))
+                                         len(pending), None, None, contact))
 
     def published(self, cmd: Command) -> None:
         """After the runtime published ``cmd`` in the same tick."""
@@ -139,22 +146,19 @@ class ReactionMonitor:
         if op is None:
             return
         ev = op.event
-        self.events.append(ReactionEvent(ev.delivered_t, ev.seen_t, ev.sensor, ev.prediction_id,
-                                         ev.command_id, ev.hit_step, ev.pending_steps, t,
-                                         response))
+        self.events.append(dataclasses.replace(ev, published_t=t, response=response))
         self._open = None
 
     # ------------------------------------------------------------------ geometry
-    def _first_hit(self, pending: tuple[tuple[Drive, float], ...], capture: float) -> int | None:
-        """Index of the first pending command whose true swept footprint meets an obstacle."""
+    def _oracle(self, capture: float) -> ObstacleOracle:
+        """The judge of the pending commands: the world's own (true schedule) or one with the
+        movers frozen where they were at ``capture``."""
         w = self.world
         if self._mode is Invalidation.SCHEDULED:
-            oracle = w.oracle
-        else:
-            frozen = [(mv.radius, _Fixed(mv.position_at(capture))) for mv in w.movers]
-            oracle = ObstacleOracle(w.grid, self._mask, frozen, w.cfg.controller.robot.length,
-                                    w.cfg.controller.robot.width)
-        return oracle.first_hit_timed(w.pose(), w.mode, w.time, pending)
+            return w.oracle
+        frozen = [(mv.radius, _Fixed(mv.position_at(capture))) for mv in w.movers]
+        return ObstacleOracle(w.grid, self._mask, frozen, w.cfg.controller.robot.length,
+                              w.cfg.controller.robot.width)
 
 
 @dataclass(frozen=True)

@@ -94,6 +94,14 @@ class _Table:
             return "—"
         return _fmt(self.get(suite, method, key), nd) + _ci(self.ci[(suite, method)].get(key), nd)
 
+    def events(self, suite: str, method: str) -> str:
+        """What a reaction p95 rests on: its invalidation events and the episodes they came
+        from (one episode in contact can hold them all; scripts/reaction_events.py)."""
+        rows = self.res.rows.get((suite, method), [])
+        n = sum(int(r["reaction_events"]) for r in rows)
+        eps = sum(1 for r in rows if int(r["reaction_events"]) > 0)
+        return f"{n} event{'s' if n != 1 else ''} in {eps} episode{'s' if eps != 1 else ''}"
+
     def pooled(self, method: str) -> Rows:
         return [r for s in EVAL_SUITES for r in self.res.rows.get((s, method), [])]
 
@@ -284,13 +292,16 @@ def _cmp(t: _Table, a: str, b: str, checks: Sequence[tuple[str, str]],
         va, vb = t.get("id", a, key), t.get("id", b, key)
         if va is None or vb is None:
             undefined = True
-            parts.append(f"{key} {_fmt(va, 3)} vs {_fmt(vb, 3)} (undefined: no distance "
-                         "travelled or no invalidation event)")
-            continue
-        good = va > vb if rel == ">" else va < vb
-        failed |= not good
-        parts.append(f"{key} {_fmt(va, 3)} vs {_fmt(vb, 3)} ({'ok' if good else 'no'}; "
-                     f"{_paired(t, 'id', a, b, key, ps)})")
+            part = (f"{key} {_fmt(va, 3)} vs {_fmt(vb, 3)} (undefined: no distance "
+                    "travelled or no invalidation event)")
+        else:
+            good = va > vb if rel == ">" else va < vb
+            failed |= not good
+            part = (f"{key} {_fmt(va, 3)} vs {_fmt(vb, 3)} ({'ok' if good else 'no'}; "
+                    f"{_paired(t, 'id', a, b, key, ps)})")
+        if key == "reaction_p95":  # what each side's p95 rests on
+            part += f" [{t.events('id', a)} vs {t.events('id', b)}]"
+        parts.append(part)
     verdict = False if failed else (None if undefined else True)
     return verdict, f"{a} vs {b}: " + "; ".join(parts)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import threading
+from pathlib import Path
 
 import pytest
 
@@ -86,3 +87,14 @@ def test_normal_policy_leaves_a_normal_thread_alone() -> None:
     before = os.sched_getscheduler(0)
     normal_policy()
     assert os.sched_getscheduler(0) == before
+
+
+def test_deploy_refuses_a_bad_priority_before_it_waits_for_a_robot(tmp_path: Path) -> None:
+    from wavego.assembly import RunConfig
+    from wavego.deploy.run import deploy_episode
+    from wavego.sim.episodes import make_suite
+
+    with pytest.raises(ConfigError, match="rt_priority"):
+        deploy_episode(make_suite("id", 1, 0)[0], RunConfig(), "ros2", tmp_path / "d",
+                       rt_priority=0)
+    assert not (tmp_path / "d").exists()

@@ -46,6 +46,7 @@ from wavego.executor import JsonlAudit
 from wavego.executor.protocols import Predictor
 from wavego.executor.realtime import LoopStats, Overrun, WallClockConfig, WallClockRuntime
 from wavego.executor.realtime import run_ticks as _run_ticks
+from wavego.executor.scheduling import check_priority
 from wavego.reasoner import initial_task_state
 from wavego.route.tracker import LiveRoute, RouteTracker
 from wavego.sim.episodes import EpisodeSpec
@@ -152,6 +153,8 @@ def deploy_episode(episode: EpisodeSpec, config: RunConfig, plant_name: str, out
     (None: the normal policy); ``deploy.json``'s ``realtime`` says what it got."""
     if plant_name not in PLANTS:
         raise ConfigError("plant", plant_name, f"must be one of {PLANTS}")
+    if rt_priority is not None:
+        check_priority(rt_priority)  # before the robot is waited for, not at the first tick
     out.mkdir(parents=True, exist_ok=True)
     for name in ("audit.jsonl", "timing.jsonl", "deploy.mcap"):
         (out / name).unlink(missing_ok=True)

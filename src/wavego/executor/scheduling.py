@@ -34,7 +34,8 @@ class Grant:
     reason: str = ""  # why not ("" when granted)
 
 
-def _check(priority: object) -> int:
+def check_priority(priority: object) -> int:
+    """``priority`` if it is a SCHED_FIFO priority, else a ConfigError naming it."""
     low, high = PRIORITY_RANGE
     if isinstance(priority, bool) or not isinstance(priority, int) or not (
             low <= priority <= high):
@@ -49,7 +50,7 @@ def realtime(priority: int | None) -> Iterator[Grant]:
     if priority is None:
         yield Grant(None, False, "not requested")
         return
-    prio = _check(priority)
+    prio = check_priority(priority)
     if not hasattr(os, "sched_setscheduler"):
         yield Grant(prio, False, "this platform has no sched_setscheduler")
         return

@@ -42,7 +42,7 @@ from wavego.executor.protocols import (
     RiskEstimator,
 )
 from wavego.executor.runtime import Runtime, _Pending, _Raised
-from wavego.executor.scheduling import Grant, normal_policy, realtime
+from wavego.executor.scheduling import NOT_REQUESTED, Grant, normal_policy, realtime
 from wavego.executor.selectors import PrefixSelector
 from wavego.executor.task import NOT_DUE, TaskTracker, call_reasoner
 from wavego.executor.task import _Pending as _TaskPending
@@ -216,7 +216,7 @@ class LoopStats:
     scheduling policy it ran under."""
 
     period: float
-    realtime: Grant = field(default_factory=lambda: Grant(None, False, "not requested"))
+    realtime: Grant = NOT_REQUESTED
     starts: list[float] = field(default_factory=list)
     durations: list[float] = field(default_factory=list)
     overruns: list[Overrun] = field(default_factory=list)

@@ -34,6 +34,9 @@ class Grant:
     reason: str = ""  # why not ("" when granted)
 
 
+NOT_REQUESTED = Grant(None, False, "not requested")
+
+
 def check_priority(priority: object) -> int:
     """``priority`` if it is a SCHED_FIFO priority, else a ConfigError naming it."""
     low, high = PRIORITY_RANGE
@@ -48,7 +51,7 @@ def realtime(priority: int | None) -> Iterator[Grant]:
     """The calling thread under ``SCHED_FIFO`` at ``priority`` inside the block (when the OS
     allows it), its old policy after; ``priority=None`` changes nothing."""
     if priority is None:
-        yield Grant(None, False, "not requested")
+        yield NOT_REQUESTED
         return
     prio = check_priority(priority)
     if not hasattr(os, "sched_setscheduler"):

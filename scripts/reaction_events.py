@@ -5,8 +5,11 @@
 Per (suite, method) of ``RUN/runs/<suite>/<method>/episodes/*/result.json``: the evaluator's
 invalidation events (`wavego.eval.reaction`), the episodes they come from, how many opened
 on the first pending step (``hit_step`` 0), how many opened with the true footprint already
-on the obstacle (``at_contact``; "n/a" for runs made before the field existed), and the p95
-of the answered latencies with and without the step-0 events. Prints; changes nothing.
+on the obstacle (``at_contact``; "n/a" for runs made before the field existed), how many
+were pre-empted by the runtime's own cancellation (``preempted``, latency 0) and how many
+cancellations dropped commands that would have run clear (``needless``; both "n/a" before
+result version 2), and the p95 of the answered latencies out of contact — the metric the
+report gives — and of all of them. Prints; changes nothing.
 """
 
 from __future__ import annotations
@@ -20,10 +23,10 @@ from typing import Any
 import numpy as np
 
 
-def _events(method_dir: Path) -> Iterator[tuple[str, list[dict[str, Any]]]]:
+def _events(method_dir: Path) -> Iterator[tuple[str, list[dict[str, Any]], int | None]]:
     for result in sorted(method_dir.glob("episodes/*/result.json")):
         r = json.loads(result.read_text())
-        yield str(r["episode_id"]), list(r.get("reactions", []))
+        yield str(r["episode_id"]), list(r.get("reactions", [])), r.get("reaction_needless")
 
 
 def _p95(values: list[float]) -> str:
@@ -39,23 +42,29 @@ def main() -> None:
     if not root.is_dir():
         raise SystemExit(f"{root}: no runs folder (expected the output of wavego reproduce)")
     print(f"{'suite':<12} {'method':<17} {'events':>6} {'episodes':>8} {'step 0':>6} "
-          f"{'contact':>7} {'p95 all':>8} {'p95 step>0':>10}  top episode")
+          f"{'contact':>7} {'pre-empt':>8} {'needless':>8} {'p95':>6} {'p95 all':>8}"
+          "  top episode")
     for suite_dir in sorted(d for d in root.iterdir() if d.is_dir()):
         if args.suite and suite_dir.name != args.suite:
             continue
         for method_dir in sorted(d for d in suite_dir.iterdir() if d.is_dir()):
-            per = dict(_events(method_dir))
+            found = list(_events(method_dir))
+            per = {eid: evs for eid, evs, _ in found}
             evs = [e for es in per.values() for e in es]
             step0 = [e for e in evs if e["hit_step"] == 0]
             known = all("at_contact" in e for e in evs)
             contact = str(sum(bool(e["at_contact"]) for e in evs)) if known else "n/a"
+            v2 = all(n is not None for _, _, n in found)
+            pre = str(sum(bool(e.get("preempted")) for e in evs)) if v2 else "n/a"
+            needless = str(sum(int(n or 0) for _, _, n in found)) if v2 else "n/a"
+            out = [e["latency"] for e in evs
+                   if e["latency"] is not None and not e.get("at_contact", False)]
             lat = [e["latency"] for e in evs if e["latency"] is not None]
-            later = [e["latency"] for e in evs if e["latency"] is not None and e["hit_step"] > 0]
             top = max(per, key=lambda k: len(per[k])) if evs else ""
             top_txt = f"{top} ({len(per[top])})" if top else ""
             print(f"{suite_dir.name:<12} {method_dir.name:<17} {len(evs):>6} "
                   f"{sum(1 for es in per.values() if es):>8} {len(step0):>6} {contact:>7} "
-                  f"{_p95(lat):>8} {_p95(later):>10}  {top_txt}")
+                  f"{pre:>8} {needless:>8} {_p95(out):>6} {_p95(lat):>8}  {top_txt}")
 
 
 if __name__ == "__main__":

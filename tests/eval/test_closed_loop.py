@@ -142,6 +142,92 @@ def test_event_opened_with_the_footprint_on_an_obstacle_is_marked_a_contact(
     assert (ev.hit_step == 0) if contact else (ev.hit_step > 0)
 
 
+def _post_world(x: float, y: float) -> World:
+    post = MovingObstacle(radius=0.2, height=1.0, rgba=(0.9, 0.2, 0.2, 1.0),
+                          waypoints=((x, y), (x, y + 0.001)), speed=0.001, start_time=0.0)
+    scene = Scene("T", 0, (-1.0, -2.0, 9.0, 2.0), (Room(-1.0, -2.0, 9.0, 2.0),), (), (),
+                  (0.5, 0.5, 0.5))
+    return World(scene, (0.0, 0.0, 0.0), [post], SimConfig(), np.random.default_rng(0))
+
+
+@pytest.mark.parametrize(("x", "y", "spec_hit"), [
+    (0.8, 0.155 + 0.2 + 0.03, 15),  # 3 cm beside the swept side: inside the 5 cm margin
+    (1.15 + 0.2 + 0.1, 0.0, 15),  # 10 cm beyond the sweep's end: inside the braking tail
+    (0.0, 0.155 + 0.2 + 0.03, None),  # beside the robot already: judged by the footprint
+    (0.8, 0.155 + 0.2 + 0.10, None),  # 10 cm beside: clear of the margin
+])
+def test_invalidation_is_judged_against_the_clearance_specification(
+        x: float, y: float, spec_hit: int | None) -> None:
+    # 16 steps of 0.5 m/s: the 0.70 x 0.31 m footprint's nose sweeps from 0.35 to 1.15 m
+    pending = (((0.5, 0.0, 0.0), 0.1),) * 16
+    driving = SimpleNamespace(moving=True, prediction_id=1, command_id=1)
+    found = []
+    for spec in (None, ClearanceConfig()):
+        world = _post_world(x, y)
+        monitor = ReactionMonitor(world, spec=spec)
+        monitor.observed(SimPlant(world).tick(None), driving, pending)  # type: ignore[arg-type]
+        monitor.finish()
+        found.append(monitor.events[0].hit_step if monitor.events else None)
+    exact, specified = found
+    assert exact is None  # the exact footprint along the commands alone touches nothing
+    if spec_hit is None:
+        assert specified is None
+    else:
+        assert specified is not None and specified <= spec_hit
+
+
+def _crossing_world(waypoints: tuple[tuple[float, float], ...]) -> World:
+    mover = MovingObstacle(radius=0.2, height=1.0, rgba=(0.9, 0.2, 0.2, 1.0),
+                           waypoints=waypoints, speed=2.0, start_time=0.3)
+    scene = Scene("T", 0, (-1.0, -2.0, 9.0, 2.0), (Room(-1.0, -2.0, 9.0, 2.0),), (), (),
+                  (0.5, 0.5, 0.5))
+    return World(scene, (0.0, 0.0, 0.0), [mover], SimConfig(), np.random.default_rng(0))
+
+
+def _cancel_after(world: World, published: Any) -> ReactionMonitor:
+    """One tick: 1.6 s of 0.8 m/s pending, then the runtime publishes ``published``."""
+    obs = SimPlant(world).tick(None)
+    monitor = ReactionMonitor(world)
+    driving = SimpleNamespace(moving=True, prediction_id=1, command_id=1)
+    monitor.observed(obs, driving, (((0.8, 0.0, 0.0), 0.1),) * 16)  # type: ignore[arg-type]
+    monitor.published(published)
+    monitor.finish()
+    return monitor
+
+
+def _stop(t: float) -> Any:
+    return SimpleNamespace(kind=CommandKind.STOP, moving=False, prediction_id=1, stamp=t)
+
+
+def test_a_cancellation_before_any_reading_shows_the_crossing_is_preempted() -> None:
+    # the mover waits beside the path and crosses it 1 m ahead at t ~ 1.05 s: no reading at
+    # t = 0 shows it on the path (no event opens), but the dropped commands meet it
+    world = _crossing_world(((1.0, 1.5), (1.0, -1.5)))
+    monitor = _cancel_after(world, _stop(world.time))
+    ev, = monitor.events
+    assert ev.preempted and ev.latency == 0.0 and ev.response == "stop"
+    assert ev.sensor == "cancel" and ev.hit_step > 0 and not ev.at_contact
+    assert monitor.needless == 0 and monitor.checks == 1
+
+
+def test_a_cancellation_of_commands_that_run_clear_is_needless_not_an_event() -> None:
+    world = _crossing_world(((6.0, 1.5), (6.0, -1.5)))  # crosses far beyond the 1.3 m driven
+    monitor = _cancel_after(world, _stop(world.time))
+    assert monitor.events == [] and monitor.needless == 1
+
+
+def test_the_prefix_going_on_or_ending_by_itself_is_no_cancellation() -> None:
+    world = _crossing_world(((1.0, 1.5), (1.0, -1.5)))
+    same = SimpleNamespace(kind=CommandKind.DRIVE, moving=True, prediction_id=1, stamp=0.0)
+    assert _cancel_after(world, same).events == []
+    obs = SimPlant(world).tick(None)
+    monitor = ReactionMonitor(world)
+    driving = SimpleNamespace(moving=True, prediction_id=1, command_id=1)
+    monitor.observed(obs, driving, (((0.8, 0.0, 0.0), 0.0),))  # type: ignore[arg-type]
+    monitor.published(_stop(obs.t))  # the last step's hold ran out: nothing dropped
+    assert monitor.events == [] and monitor.needless == 0
+
+
 def test_cli_run_writes_result_and_complete_audit(tmp_path: Path) -> None:
     out = tmp_path / "run"
     rc = cli_main(["run", "--suite", "id", "--episode", "0", "--predictor", "reference",

@@ -82,7 +82,9 @@ def test_a_complete_bad_last_line_is_not_taken_for_a_torn_one(tmp_path: Path, li
     ({"episode_id": "../../escape"}, "episode_id"),
     ({"suite": "val"}, "suite"),
     ({"method": ""}, "method"),
-    ({"version": 2}, "version"),
+    ({"version": 1}, "version"),  # rows of the code before pre-empted reaction events
+    ({"reaction_preempted": 3}, "reaction_preempted"),  # more than the answered events
+    ({"reaction_contact": -1}, "reaction_contact"),
     ({"surprise": 1}, "surprise"),
     ({"replans": 10**30}, "replans"),
     ({"sim_s": 10**30}, "sim_s"),

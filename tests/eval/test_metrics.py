@@ -17,6 +17,7 @@ def _row(eid: str, success: bool, spl: float, path: float, coll: int, replans: i
     base = {"episode_id": eid, "success": success, "spl": spl, "path_length": path,
             "collisions": coll, "replans": replans, "latencies": lat or [],
             "cmd_variation": cv, "reaction_events": len(lat or []), "reaction_unanswered": 0,
+            "reaction_preempted": 0, "reaction_contact": 0,
             "transitions_dispatched": 0, "transitions_failed": 0, "transitions_rejected": 0,
             "completion_time": 10.0, "deadlock": False, "timed_out": not success,
             "sim_s": 10.0, "selection_rounds": 4}
@@ -89,9 +90,15 @@ def test_episode_row_reads_result_and_audit(tmp_path: Path) -> None:
                           "transitions_dispatched": 1, "transitions_failed": 0,
                           "transitions_rejected": 2},
               "runtime": {"predictions_used": 5, "k_selected": {"8": 5}},
-              "reactions": [{"latency": 0.04}, {"latency": None}], "wall_s": 1.0}
+              "reactions": [{"latency": 0.04}, {"latency": None},
+                            {"latency": 0.0, "preempted": True, "at_contact": False},
+                            {"latency": 0.5, "at_contact": True},
+                            {"latency": None, "at_contact": True}], "wall_s": 1.0}
     row = episode_row(result, audit, "m")
-    assert row["latencies"] == [0.04] and row["reaction_unanswered"] == 1
+    # events opened in contact are collisions: counted apart, in no other reaction figure
+    assert row["latencies"] == [0.04, 0.0] and row["reaction_unanswered"] == 1
+    assert row["reaction_events"] == 3 and row["reaction_preempted"] == 1
+    assert row["reaction_contact"] == 2
     # samples 0.0, 0.1 (vx 1.5 -> 1.0 normalised), 0.2, 0.3 (stop -> 0): 1, 1, 0, 0
     assert row["cmd_samples"] == 4
     assert row["cmd_variation"] == pytest.approx(1.0)  # |0-2+1| = 1, |0-0+1| = 1

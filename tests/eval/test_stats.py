@@ -22,6 +22,7 @@ def _rows(success: list[bool], prefix: str = "e") -> list[dict[str, Any]]:
     return [{"episode_id": f"{prefix}{i}", "success": s, "spl": 1.0 if s else 0.0,
              "path_length": 2.0, "collisions": 0, "replans": 3, "latencies": [],
              "cmd_variation": None, "reaction_events": 0, "reaction_unanswered": 0,
+             "reaction_preempted": 0, "reaction_contact": 0,
              "transitions_dispatched": 0, "transitions_failed": 0, "transitions_rejected": 0,
              "completion_time": 5.0, "deadlock": False, "timed_out": False, "sim_s": 5.0,
              "selection_rounds": 1} for i, s in enumerate(success)]

@@ -37,7 +37,7 @@ from wavego.assembly import (
     resolved_threshold,
     risk_artifact_for,
 )
-from wavego.eval.reaction import CountingAudit, ReactionMonitor, p95
+from wavego.eval.reaction import CountingAudit, ReactionMonitor, p95, reaction_latencies
 from wavego.executor import JsonlAudit, Runtime, RuntimeConfig
 from wavego.reasoner import initial_task_state
 from wavego.sim.config import SimConfig
@@ -47,7 +47,7 @@ from wavego.sim.plant import SimPlant
 from wavego.sim.world import World
 from wavego.types import Command, CommandKind, Observation, Subgoal
 
-RESULT_VERSION = 1
+RESULT_VERSION = 2  # 2: reaction_needless; pre-empted events
 TRACE_EVERY = 10  # controller ticks between recorded poses of the driven trajectory
 
 
@@ -69,6 +69,8 @@ class EpisodeResult:
     reactions: list[dict[str, Any]]
     reaction_p95: float | None
     reaction_checks: int
+    # cancellations whose dropped commands would have run clear (`wavego.eval.reaction`)
+    reaction_needless: int
     invalidation: str
     done_declared: bool
     ticks: int
@@ -136,20 +138,21 @@ def run_episode(episode: EpisodeSpec, config: RunConfig, out_dir: str | Path,
                           selector=make_selector(config), goal_image=first["goal_rgb"],
                           task_state=start, reasoner=make_reasoner(config, route),
                           config=rcfg, audit=klog)
-        monitor = ReactionMonitor(world, config.invalidation)
+        monitor = ReactionMonitor(world, config.invalidation, rcfg.clearance)
         trace: list[tuple[float, float]] = [world.pose()[:2]]
         done = _loop(env, world, plant, runtime, monitor, episode, trace, observer)
     world.tally.transitions_rejected = runtime.counters.transitions_rejected  # agent-reported
     metrics = env.metrics()
-    latencies = [e.latency for e in monitor.events if e.latency is not None]
+    reactions = [e.to_dict() for e in monitor.events]
     result = EpisodeResult(
         episode_id=episode.id, suite=episode.suite, predictor=config.predictor,
         selector=config.selector, interruption=config.interruption,
         metrics=metrics.as_dict(), runtime=runtime.counters.to_dict(),
         plant=plant.counters.to_dict(), predictor_calls=runtime.counters.predictor_calls,
         replans=runtime.counters.predictor_calls, path_replans=getattr(inner, "replans", 0),
-        reactions=[e.to_dict() for e in monitor.events], reaction_p95=p95(latencies),
-        reaction_checks=monitor.checks, invalidation=config.invalidation.value,
+        reactions=reactions, reaction_p95=p95(reaction_latencies(reactions)),
+        reaction_checks=monitor.checks, reaction_needless=monitor.needless,
+        invalidation=config.invalidation.value,
         done_declared=done, ticks=runtime.counters.ticks, sim_s=world.time,
         wall_s=time.perf_counter() - t_wall, audit_records=klog.dispatched + klog.rejected,
         config=_config_dict(config), contacts=_contacts(world), movers=_movers(world))

@@ -89,6 +89,8 @@ class LedgerRow:
     latencies: tuple[float, ...]
     reaction_events: int
     reaction_unanswered: int
+    reaction_preempted: int  # answered at once: the cancellation came before the reading
+    reaction_contact: int  # events opened in contact: collisions, not in the other three
     sim_s: float
     wall_s: float
 
@@ -109,7 +111,7 @@ class LedgerRow:
         for name in ("collisions", "head_strikes", "transitions_dispatched",
                      "transitions_failed", "transitions_rejected", "replans",
                      "selection_rounds", "cmd_samples", "reaction_events",
-                     "reaction_unanswered"):
+                     "reaction_unanswered", "reaction_preempted", "reaction_contact"):
             _count(name, getattr(self, name))
         _real("spl", self.spl, 1.0)
         _real("l_star", self.l_star, MAX_METRES, positive=True)
@@ -141,6 +143,9 @@ class LedgerRow:
         if len(self.latencies) != answered:
             raise InvalidValue("latencies", len(self.latencies),
                                f"need one latency per answered event ({answered})")
+        if self.reaction_preempted > answered:
+            raise InvalidValue("reaction_preempted", self.reaction_preempted,
+                               f"exceeds the answered events ({answered})")
 
     @staticmethod
     def from_dict(d: Any) -> LedgerRow:

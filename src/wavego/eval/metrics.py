@@ -15,8 +15,11 @@ audit log into one JSON-ready row. Over episodes, `aggregate` computes:
   the published commands (zero-order hold; a stop or non-drive command is a zero drive),
   each channel divided by its common command limit (the largest |bound| over the modes);
 - reaction latency p95 over the pooled latencies of every episode (invalidation judged by the
-  evaluator from ground truth, `wavego.eval.reaction`); events never answered are counted
-  apart (``reaction_unanswered``), not given a latency;
+  evaluator from ground truth, `wavego.eval.reaction`): a cancellation that dropped commands
+  ground truth calls invalid before any reading showed it is pre-empted, latency 0
+  (``reaction_preempted`` of them); events never answered are counted apart
+  (``reaction_unanswered``), not given a latency; events opened with the robot already in
+  contact are collisions, counted apart (``reaction_contact``) and in no other reaction figure;
 - mode transitions: rejected by the gate before dispatch, dispatched, failed after dispatch,
   and the failure rate over dispatched transitions;
 - completion time: mean over successful episodes;
@@ -36,11 +39,11 @@ from typing import Any
 import numpy as np
 
 from wavego.errors import InvalidValue
-from wavego.eval.reaction import p95
+from wavego.eval.reaction import p95, reaction_latencies
 from wavego.robot_spec import DEFAULT_ROBOT, RobotSpec
 
 COMMAND_DT = 0.1  # s: the common interval of eq:command-variation (one command step)
-ROW_VERSION = 1
+ROW_VERSION = 2  # 2: reaction_preempted, reaction_contact; contacts out of latencies
 
 
 def drive_limits(robot: RobotSpec = DEFAULT_ROBOT) -> tuple[float, float, float]:
@@ -102,8 +105,9 @@ def episode_row(result: Mapping[str, Any], audit_path: str | Path | None, method
     """One finished episode as one flat row (the run folder's line, the CSV's row)."""
     m = result["metrics"]
     rt = result["runtime"]
-    lat = [float(e["latency"]) for e in result["reactions"] if e.get("latency") is not None]
-    unanswered = sum(1 for e in result["reactions"] if e.get("latency") is None)
+    events = [e for e in result["reactions"] if not e.get("at_contact", False)]
+    lat = reaction_latencies(events)
+    unanswered = sum(1 for e in events if e.get("latency") is None)
     cv, samples = (None, 0)
     if audit_path is not None and Path(audit_path).is_file():
         times, drives = _audit_commands(Path(audit_path))
@@ -125,8 +129,10 @@ def episode_row(result: Mapping[str, Any], audit_path: str | Path | None, method
         "replans": int(result["replans"]), "selection_rounds": int(rt["predictions_used"]),
         "k_selected": {str(k): int(v) for k, v in rt["k_selected"].items()},
         "cmd_variation": cv, "cmd_samples": samples,
-        "latencies": lat, "reaction_events": len(result["reactions"]),
-        "reaction_unanswered": unanswered, "sim_s": float(result["sim_s"]),
+        "latencies": lat, "reaction_events": len(events),
+        "reaction_unanswered": unanswered,
+        "reaction_preempted": sum(1 for e in events if e.get("preempted", False)),
+        "reaction_contact": len(result["reactions"]) - len(events), "sim_s": float(result["sim_s"]),
         "wall_s": float(result["wall_s"]),
     }
 
@@ -157,6 +163,8 @@ def aggregate(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "cmd_variation": float(np.mean(cvs)) if cvs else None,
         "reaction_p95": p95(lat), "reaction_events": sum(int(r["reaction_events"]) for r in rows),
         "reaction_unanswered": sum(int(r["reaction_unanswered"]) for r in rows),
+        "reaction_preempted": sum(int(r["reaction_preempted"]) for r in rows),
+        "reaction_contact": sum(int(r["reaction_contact"]) for r in rows),
         "transitions_rejected": sum(int(r["transitions_rejected"]) for r in rows),
         "transitions_dispatched": disp, "transitions_failed": failed,
         "transition_failure_rate": _ratio(failed, disp),

@@ -100,7 +100,10 @@ class _Table:
         rows = self.res.rows.get((suite, method), [])
         n = sum(int(r["reaction_events"]) for r in rows)
         eps = sum(1 for r in rows if int(r["reaction_events"]) > 0)
-        return f"{n} event{'s' if n != 1 else ''} in {eps} episode{'s' if eps != 1 else ''}"
+        pre = sum(int(r["reaction_preempted"]) for r in rows)
+        contact = sum(int(r["reaction_contact"]) for r in rows)
+        return (f"{n} event{'s' if n != 1 else ''} in {eps} episode{'s' if eps != 1 else ''}, "
+                f"{pre} pre-empted; {contact} in contact apart")
 
     def pooled(self, method: str) -> Rows:
         return [r for s in EVAL_SUITES for r in self.res.rows.get((s, method), [])]
@@ -153,13 +156,14 @@ def execution_table(t: _Table) -> tuple[list[str], list[list[str]]]:
     """Transitions, completion time, deadlocks: what the paper's tables leave out."""
     head = ["Suite", "Method", "n", "Transitions rejected", "dispatched", "failed",
             "Completion time (s, successes)", "Deadlocks", "Timeouts", "Reaction events",
-            "unanswered"]
+            "pre-empted", "unanswered", "in contact (apart)"]
     body = []
     for (suite, m), a in sorted(t.agg.items()):
         body.append([suite, m, str(a["n"]), str(a["transitions_rejected"]),
                      str(a["transitions_dispatched"]), str(a["transitions_failed"]),
                      _fmt(a["completion_time"]), str(a["deadlocks"]), str(a["timeouts"]),
-                     str(a["reaction_events"]), str(a["reaction_unanswered"])])
+                     str(a["reaction_events"]), str(a["reaction_preempted"]),
+                     str(a["reaction_unanswered"]), str(a["reaction_contact"])])
     return head, body
 
 

@@ -30,6 +30,7 @@ from tqdm import tqdm
 
 from wavego import paths
 from wavego._atomic import sha256_file
+from wavego._lifetime import parent_bound
 from wavego.calibrate.rollout import EpisodeRecords, RolloutConfig, rollout
 from wavego.errors import ConfigError
 from wavego.predictor.shards import (
@@ -191,7 +192,8 @@ def collect(out: Path, config: RiskCollectConfig, workers: int = 1,
                 _write_index(out, config, done)
                 bar.update(entry["episodes"][1] - entry["episodes"][0])
         else:
-            with mp.get_context("spawn").Pool(min(workers, len(tasks))) as pool:
+            with mp.get_context("spawn").Pool(min(workers, len(tasks)),
+                                              **parent_bound()) as pool:
                 for entry in pool.imap_unordered(_worker, tasks):
                     done.append(entry)
                     _write_index(out, config, done)

@@ -16,6 +16,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from wavego._lifetime import parent_bound
 from wavego.assembly import RunConfig
 from wavego.eval.closed_loop import run_episode
 from wavego.sim.episodes import EpisodeSpec
@@ -74,7 +75,7 @@ def run_sweep(base: RunConfig, grid: dict[str, list[float]], episodes: list[Epis
                 results.append(_job(t))
                 bar.update()
         else:
-            with mp.get_context("spawn").Pool(workers) as pool:
+            with mp.get_context("spawn").Pool(workers, **parent_bound()) as pool:
                 for res in pool.imap_unordered(_job, tasks):
                     results.append(res)
                     bar.update()

@@ -7,9 +7,10 @@ to the caller, which alone writes the run folder, keyed by episode id: a task Ra
 after a lost worker rewrites its own episode folder and its second row is dropped.
 
 ``process`` uses ``spawn`` workers (no forked copies of loaded models or threads), each pinned
-to one thread. ``ray`` connects to ``address`` (an existing cluster) or starts a local one with
-``workers`` CPUs; the cluster's nodes need this package installed and the checkpoint root
-reachable at the same path.
+to one thread and ended with this process however it ends (`wavego._lifetime`). ``ray``
+connects to ``address`` (an existing cluster) or starts a local one with ``workers`` CPUs;
+the cluster's nodes need this package installed and the checkpoint root reachable at the
+same path.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+from wavego._lifetime import parent_bound
 from wavego.assembly import method_config
 from wavego.errors import ConfigError
 from wavego.eval.closed_loop import run_episode
@@ -112,7 +114,7 @@ def run_task_rows(tasks: Iterable[Task], on_result: OnTaskRow, backend: str = "p
 def _run_pool(tasks: list[Task], on_result: OnTaskRow, workers: int) -> None:
     ctx = get_context("spawn")
     with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx,
-                             initializer=_init_worker) as pool:
+                             **parent_bound(_init_worker)) as pool:
         pending: dict[Future[dict[str, Any]], Task] = {pool.submit(run_task, t): t
                                                        for t in tasks}
         try:

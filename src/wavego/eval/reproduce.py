@@ -30,6 +30,7 @@ from tqdm import tqdm
 
 from wavego import paths
 from wavego._atomic import sha256_file, write_json, write_text
+from wavego._lifetime import parent_bound
 from wavego.assembly import ABLATIONS, EVAL_SUITES, MAIN_METHODS, method_config
 from wavego.errors import ConfigError
 from wavego.eval.backends import _init_worker
@@ -237,7 +238,7 @@ class _SideJobs:
         self._pool: Any = None
         self._jobs: list[Any] = []
         if workers != 1:
-            self._pool = get_context("spawn").Pool(2, initializer=_init_worker)
+            self._pool = get_context("spawn").Pool(2, **parent_bound(_init_worker))
             self._jobs = [self._pool.apply_async(_stopping, (sz.probes,)),
                           self._pool.apply_async(_long_timed, (out, sz, root))]
 

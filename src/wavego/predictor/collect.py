@@ -28,6 +28,7 @@ import numpy as np
 from tqdm import tqdm
 
 from wavego._atomic import sha256_file
+from wavego._lifetime import parent_bound
 from wavego.errors import ConfigError
 from wavego.predictor.batch import NODE_ABSENT, SUBGOALS
 from wavego.predictor.record import RecordConfig, pack_records, record_episode
@@ -250,7 +251,8 @@ def collect(out: Path, config: CollectConfig, workers: int = 1, progress: bool =
             for task in tasks:
                 finished(_worker(task))
         else:
-            with mp.get_context("spawn").Pool(min(workers, len(tasks))) as pool:
+            with mp.get_context("spawn").Pool(min(workers, len(tasks)),
+                                              **parent_bound()) as pool:
                 for entry in pool.imap_unordered(_worker, tasks):
                     finished(entry)
     finally:

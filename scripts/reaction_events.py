@@ -8,7 +8,8 @@ on the first pending step (``hit_step`` 0), how many opened with the true footpr
 on the obstacle (``at_contact``; "n/a" for runs made before the field existed), how many
 were pre-empted by the runtime's own cancellation (``preempted``, latency 0) and how many
 cancellations dropped commands that would have run clear (``needless``; both "n/a" before
-result version 2), and the p95 of the answered latencies out of contact — the metric the
+result version 2; by the runtime's veto code, printed after the top episode, where the run
+recorded it), and the p95 of the answered latencies out of contact — the metric the
 report gives — and of all of them. Prints; changes nothing.
 """
 
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -23,7 +25,7 @@ from typing import Any
 import numpy as np
 
 
-def _events(method_dir: Path) -> Iterator[tuple[str, list[dict[str, Any]], int | None]]:
+def _events(method_dir: Path) -> Iterator[tuple[str, list[dict[str, Any]], Any]]:
     for result in sorted(method_dir.glob("episodes/*/result.json")):
         r = json.loads(result.read_text())
         yield str(r["episode_id"]), list(r.get("reactions", [])), r.get("reaction_needless")
@@ -56,7 +58,11 @@ def main() -> None:
             contact = str(sum(bool(e["at_contact"]) for e in evs)) if known else "n/a"
             v2 = all(n is not None for _, _, n in found)
             pre = str(sum(bool(e.get("preempted")) for e in evs)) if v2 else "n/a"
-            needless = str(sum(int(n or 0) for _, _, n in found)) if v2 else "n/a"
+            by_veto: Counter[str] = Counter()
+            for _, _, n in found:  # an int before the split by veto code, then a dict
+                by_veto.update(n if isinstance(n, dict) else {"?": int(n or 0)})
+            needless = str(sum(by_veto.values())) if v2 else "n/a"
+            split = ", ".join(f"{k} {v}" for k, v in by_veto.most_common() if k != "?")
             out = [e["latency"] for e in evs
                    if e["latency"] is not None and not e.get("at_contact", False)]
             lat = [e["latency"] for e in evs if e["latency"] is not None]
@@ -64,7 +70,8 @@ def main() -> None:
             top_txt = f"{top} ({len(per[top])})" if top else ""
             print(f"{suite_dir.name:<12} {method_dir.name:<17} {len(evs):>6} "
                   f"{sum(1 for es in per.values() if es):>8} {len(step0):>6} {contact:>7} "
-                  f"{pre:>8} {needless:>8} {_p95(out):>6} {_p95(lat):>8}  {top_txt}")
+                  f"{pre:>8} {needless:>8} {_p95(out):>6} {_p95(lat):>8}  {top_txt}"
+                  + (f"  needless: {split}" if split else ""))
 
 
 if __name__ == "__main__":

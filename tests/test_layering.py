@@ -37,7 +37,7 @@ SRC = Path(wavego.__file__).parent
 ROOT = "__root__"  # wavego/__init__.py itself
 
 LAYERS: tuple[frozenset[str], ...] = tuple(frozenset(g) for g in (
-    {"errors", "_atomic", "_angles", "_json", "_numba", "_ranking", "paths"},
+    {"errors", "_atomic", "_angles", "_json", "_lifetime", "_numba", "_ranking", "paths"},
     {"robot_spec"},
     {"types"},
     {"executor", "route"},

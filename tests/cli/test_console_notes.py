@@ -33,7 +33,7 @@ def _result(episode: EpisodeSpec, runtime: dict[str, Any]) -> EpisodeResult:
         episode_id=episode.id, suite=episode.suite, predictor="reference", selector="risk",
         interruption=True, metrics=metrics, runtime=runtime, plant={}, predictor_calls=0,
         replans=0, path_replans=0, reactions=[], reaction_p95=None, reaction_checks=0,
-        reaction_needless=0, invalidation="x", done_declared=False, ticks=1, sim_s=1.0, wall_s=0.0,
+        reaction_needless={}, invalidation="x", done_declared=False, ticks=1, sim_s=1.0, wall_s=0.0,
         audit_records=0, config={})
 
 

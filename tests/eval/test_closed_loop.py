@@ -207,13 +207,13 @@ def test_a_cancellation_before_any_reading_shows_the_crossing_is_preempted() -> 
     ev, = monitor.events
     assert ev.preempted and ev.latency == 0.0 and ev.response == "stop"
     assert ev.sensor == "cancel" and ev.hit_step > 0 and not ev.at_contact
-    assert monitor.needless == 0 and monitor.checks == 1
+    assert not monitor.needless and monitor.checks == 1
 
 
 def test_a_cancellation_of_commands_that_run_clear_is_needless_not_an_event() -> None:
     world = _crossing_world(((6.0, 1.5), (6.0, -1.5)))  # crosses far beyond the 1.3 m driven
     monitor = _cancel_after(world, _stop(world.time))
-    assert monitor.events == [] and monitor.needless == 1
+    assert monitor.events == [] and monitor.needless == {"none": 1}
 
 
 def test_the_prefix_going_on_or_ending_by_itself_is_no_cancellation() -> None:
@@ -225,7 +225,32 @@ def test_the_prefix_going_on_or_ending_by_itself_is_no_cancellation() -> None:
     driving = SimpleNamespace(moving=True, prediction_id=1, command_id=1)
     monitor.observed(obs, driving, (((0.8, 0.0, 0.0), 0.0),))  # type: ignore[arg-type]
     monitor.published(_stop(obs.t))  # the last step's hold ran out: nothing dropped
-    assert monitor.events == [] and monitor.needless == 0
+    assert monitor.events == [] and not monitor.needless
+
+
+def test_a_needless_cancellation_is_counted_under_the_runtime_s_veto() -> None:
+    world = _crossing_world(((6.0, 1.5), (6.0, -1.5)))
+    obs = SimPlant(world).tick(None)
+    monitor = ReactionMonitor(world)
+    driving = SimpleNamespace(moving=True, prediction_id=1, command_id=1)
+    monitor.observed(obs, driving, (((0.8, 0.0, 0.0), 0.1),) * 16)  # type: ignore[arg-type]
+    monitor.published(_stop(obs.t), "task_changed")
+    assert monitor.needless == {"task_changed": 1}
+
+
+def test_the_loop_names_the_veto_of_each_tick_s_cancellation() -> None:
+    from collections import Counter
+
+    from wavego.eval.closed_loop import _new_cancel
+
+    counts: Counter[VetoCode] = Counter()
+    last: dict[VetoCode, int] = {}
+    assert _new_cancel(counts, last) is None
+    counts[VetoCode.CLEARANCE] += 1
+    assert _new_cancel(counts, last) == "clearance"
+    assert _new_cancel(counts, last) is None  # nothing new in the next tick
+    counts[VetoCode.TASK_CHANGED] += 1
+    assert _new_cancel(counts, last) == "task_changed"
 
 
 def test_cli_run_writes_result_and_complete_audit(tmp_path: Path) -> None:

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -45,9 +45,9 @@ from wavego.sim.env import ImageNavEnv
 from wavego.sim.episodes import EpisodeSpec
 from wavego.sim.plant import SimPlant
 from wavego.sim.world import World
-from wavego.types import Command, CommandKind, Observation, Subgoal
+from wavego.types import Command, CommandKind, Observation, Subgoal, VetoCode
 
-RESULT_VERSION = 2  # 2: reaction_needless; pre-empted events
+RESULT_VERSION = 3  # 2: reaction_needless, pre-empted events; 3: needless by veto code
 TRACE_EVERY = 10  # controller ticks between recorded poses of the driven trajectory
 
 
@@ -69,8 +69,9 @@ class EpisodeResult:
     reactions: list[dict[str, Any]]
     reaction_p95: float | None
     reaction_checks: int
-    # cancellations whose dropped commands would have run clear (`wavego.eval.reaction`)
-    reaction_needless: int
+    # cancellations whose dropped commands would have run clear, by the runtime's veto code
+    # ("none": the rollout ended without a counted cancel; `wavego.eval.reaction`)
+    reaction_needless: dict[str, int]
     invalidation: str
     done_declared: bool
     ticks: int
@@ -151,7 +152,7 @@ def run_episode(episode: EpisodeSpec, config: RunConfig, out_dir: str | Path,
         plant=plant.counters.to_dict(), predictor_calls=runtime.counters.predictor_calls,
         replans=runtime.counters.predictor_calls, path_replans=getattr(inner, "replans", 0),
         reactions=reactions, reaction_p95=p95(reaction_latencies(reactions)),
-        reaction_checks=monitor.checks, reaction_needless=monitor.needless,
+        reaction_checks=monitor.checks, reaction_needless=dict(sorted(monitor.needless.items())),
         invalidation=config.invalidation.value,
         done_declared=done, ticks=runtime.counters.ticks, sim_s=world.time,
         wall_s=time.perf_counter() - t_wall, audit_records=klog.dispatched + klog.rejected,
@@ -171,11 +172,12 @@ def _loop(env: ImageNavEnv, world: World, plant: SimPlant, runtime: Runtime,
     driven x, y to ``trace`` every `TRACE_EVERY` ticks."""
     cmd: Command | None = None
     end = episode.timeout_s - 1e-9
+    cancels: dict[VetoCode, int] = {}
     while world.time < end:
         obs = plant.tick(cmd)
         monitor.observed(obs, cmd, runtime.pending())
         cmd = runtime.tick(obs)
-        monitor.published(cmd)
+        monitor.published(cmd, _new_cancel(runtime.counters.cancels, cancels))
         if observer is not None:
             observer(world, obs, runtime)
         if runtime.counters.ticks % TRACE_EVERY == 0:
@@ -186,6 +188,17 @@ def _loop(env: ImageNavEnv, world: World, plant: SimPlant, runtime: Runtime,
             return True
     monitor.finish()
     return False
+
+
+def _new_cancel(counts: Mapping[VetoCode, int], last: dict[VetoCode, int]) -> str | None:
+    """The veto code whose cancel count rose since ``last`` (then updated to ``counts``):
+    the cancellation the runtime made in the tick just run; None when it made none."""
+    if sum(counts.values()) == sum(last.values()):
+        return None
+    veto = next(k for k, n in counts.items() if n != last.get(k, 0))
+    last.clear()
+    last.update(counts)
+    return str(veto.value)
 
 
 def _contacts(world: World) -> dict[str, int]:

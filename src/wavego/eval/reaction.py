@@ -17,7 +17,8 @@ pose with the movers on their true schedule, whatever ``Invalidation`` says — 
 would have met an obstacle the cancellation is a *pre-empted* invalidation: an event answered
 with latency 0 (the stop came before the reading that shows it), as the cancellation probes
 count theirs (`wavego.eval.stopping`). Dropped commands that would have run clear count as
-needless cancellations (``needless``), not as events.
+needless cancellations (``needless``, by the runtime's veto code: most are no obstacle
+question at all — a task change when the route tracker moves on, an e-stop), not as events.
 
 An event opened with the true footprint already on the obstacle (``at_contact``) is a
 collision the runtime drove into, not a reading that invalidated pending commands: it is
@@ -44,6 +45,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import Counter
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -124,7 +126,8 @@ class ReactionMonitor:
         self._open: _Open | None = None
         self.events: list[ReactionEvent] = []
         self.checks = 0
-        self.needless = 0  # cancellations whose dropped commands would have run clear
+        # cancellations whose dropped commands would have run clear, by the runtime's veto
+        self.needless: Counter[str] = Counter()
         self._tick: tuple[Command | None, tuple[tuple[Drive, float], ...]] = (None, ())
 
     def _mask(self, mode: Mode) -> np.ndarray:
@@ -159,18 +162,19 @@ class ReactionMonitor:
                                          last.prediction_id, last.command_id, hit,
                                          len(pending), None, None, contact))
 
-    def published(self, cmd: Command) -> None:
-        """After the runtime published ``cmd`` in the same tick."""
+    def published(self, cmd: Command, cancel: str | None = None) -> None:
+        """After the runtime published ``cmd`` in the same tick; ``cancel``: the veto code of
+        the cancellation the runtime made in this tick, if it made one."""
         op = self._open
         if op is None:
-            self._judge_cancel(cmd)
+            self._judge_cancel(cmd, cancel)
             return
         ev = op.event
         if cmd.kind is CommandKind.DRIVE and cmd.moving and cmd.prediction_id == ev.prediction_id:
             return
         self._close(cmd.stamp, _response(cmd))
 
-    def _judge_cancel(self, cmd: Command) -> None:
+    def _judge_cancel(self, cmd: Command, cancel: str | None) -> None:
         """With no event open: if ``cmd`` ended the moving rollout before its pending commands
         had run (a cancellation), judge what it dropped against the true schedule."""
         last, pending = self._tick
@@ -183,7 +187,7 @@ class ReactionMonitor:
         w = self.world
         hit = self._first_hit(self._scheduled(self._margin), lambda: w.oracle, pending)
         if hit is None:
-            self.needless += 1
+            self.needless[cancel or "none"] += 1
             return
         contact = w.oracle.pose_hits(w.pose(), w.mode, w.time)
         self.events.append(ReactionEvent(cmd.stamp, cmd.stamp, "cancel", last.prediction_id,

@@ -12,10 +12,11 @@ and those after. Prints; changes nothing.
 
 from __future__ import annotations
 
-import argparse
 import json
 from collections import Counter
 from pathlib import Path
+
+from _run_folders import method_dirs, parse_run_args
 
 
 def _episode(audit: Path) -> tuple[int, Counter[tuple[str, bool]]]:
@@ -29,28 +30,19 @@ def _episode(audit: Path) -> tuple[int, Counter[tuple[str, bool]]]:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("run", type=Path, help="a reproduction's output folder (or one with runs/)")
-    p.add_argument("--suite", default=None, help="only this suite")
-    args = p.parse_args()
-    root = args.run / "runs"
-    if not root.is_dir():
-        raise SystemExit(f"{root}: no runs folder (expected the output of wavego reproduce)")
+    args = parse_run_args(__doc__.split("\n\n")[0])
     print(f"{'suite':<12} {'method':<17} {'used':>6}  cancels by veto: before any dispatch / "
           "after one")
-    for suite_dir in sorted(d for d in root.iterdir() if d.is_dir()):
-        if args.suite and suite_dir.name != args.suite:
-            continue
-        for method_dir in sorted(d for d in suite_dir.iterdir() if d.is_dir()):
-            used, cancels = 0, Counter[tuple[str, bool]]()
-            for audit in sorted(method_dir.glob("episodes/*/audit.jsonl")):
-                n, c = _episode(audit)
-                used += n
-                cancels.update(c)
-            vetoes = sorted({v for v, _ in cancels})
-            split = ", ".join(f"{v} {cancels[(v, False)]} / {cancels[(v, True)]}"
-                              for v in vetoes)
-            print(f"{suite_dir.name:<12} {method_dir.name:<17} {used:>6}  {split}")
+    for suite, method_dir in method_dirs(args.run, args.suite):
+        used, cancels = 0, Counter[tuple[str, bool]]()
+        for audit in sorted(method_dir.glob("episodes/*/audit.jsonl")):
+            n, c = _episode(audit)
+            used += n
+            cancels.update(c)
+        vetoes = sorted({v for v, _ in cancels})
+        split = ", ".join(f"{v} {cancels[(v, False)]} / {cancels[(v, True)]}"
+                          for v in vetoes)
+        print(f"{suite:<12} {method_dir.name:<17} {used:>6}  {split}")
 
 
 if __name__ == "__main__":

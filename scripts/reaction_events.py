@@ -15,7 +15,6 @@ report gives — and of all of them. Prints; changes nothing.
 
 from __future__ import annotations
 
-import argparse
 import json
 from collections import Counter
 from collections.abc import Iterator
@@ -23,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _run_folders import method_dirs, parse_run_args
 
 
 def _events(method_dir: Path) -> Iterator[tuple[str, list[dict[str, Any]], Any]]:
@@ -36,42 +36,33 @@ def _p95(values: list[float]) -> str:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("run", type=Path, help="a reproduction's output folder")
-    p.add_argument("--suite", default=None, help="only this suite")
-    args = p.parse_args()
-    root = args.run / "runs"
-    if not root.is_dir():
-        raise SystemExit(f"{root}: no runs folder (expected the output of wavego reproduce)")
+    args = parse_run_args(__doc__.split("\n\n")[0])
     print(f"{'suite':<12} {'method':<17} {'events':>6} {'episodes':>8} {'step 0':>6} "
           f"{'contact':>7} {'pre-empt':>8} {'needless':>8} {'p95':>6} {'p95 all':>8}"
           "  top episode")
-    for suite_dir in sorted(d for d in root.iterdir() if d.is_dir()):
-        if args.suite and suite_dir.name != args.suite:
-            continue
-        for method_dir in sorted(d for d in suite_dir.iterdir() if d.is_dir()):
-            found = list(_events(method_dir))
-            per = {eid: evs for eid, evs, _ in found}
-            evs = [e for es in per.values() for e in es]
-            step0 = [e for e in evs if e["hit_step"] == 0]
-            known = all("at_contact" in e for e in evs)
-            contact = str(sum(bool(e["at_contact"]) for e in evs)) if known else "n/a"
-            v2 = all(n is not None for _, _, n in found)
-            pre = str(sum(bool(e.get("preempted")) for e in evs)) if v2 else "n/a"
-            by_veto: Counter[str] = Counter()
-            for _, _, n in found:  # an int before the split by veto code, then a dict
-                by_veto.update(n if isinstance(n, dict) else {"?": int(n or 0)})
-            needless = str(sum(by_veto.values())) if v2 else "n/a"
-            split = ", ".join(f"{k} {v}" for k, v in by_veto.most_common() if k != "?")
-            out = [e["latency"] for e in evs
-                   if e["latency"] is not None and not e.get("at_contact", False)]
-            lat = [e["latency"] for e in evs if e["latency"] is not None]
-            top = max(per, key=lambda k: len(per[k])) if evs else ""
-            top_txt = f"{top} ({len(per[top])})" if top else ""
-            print(f"{suite_dir.name:<12} {method_dir.name:<17} {len(evs):>6} "
-                  f"{sum(1 for es in per.values() if es):>8} {len(step0):>6} {contact:>7} "
-                  f"{pre:>8} {needless:>8} {_p95(out):>6} {_p95(lat):>8}  {top_txt}"
-                  + (f"  needless: {split}" if split else ""))
+    for suite, method_dir in method_dirs(args.run, args.suite):
+        found = list(_events(method_dir))
+        per = {eid: evs for eid, evs, _ in found}
+        evs = [e for es in per.values() for e in es]
+        step0 = [e for e in evs if e["hit_step"] == 0]
+        known = all("at_contact" in e for e in evs)
+        contact = str(sum(bool(e["at_contact"]) for e in evs)) if known else "n/a"
+        v2 = all(n is not None for _, _, n in found)
+        pre = str(sum(bool(e.get("preempted")) for e in evs)) if v2 else "n/a"
+        by_veto: Counter[str] = Counter()
+        for _, _, n in found:  # an int before the split by veto code, then a dict
+            by_veto.update(n if isinstance(n, dict) else {"?": int(n or 0)})
+        needless = str(sum(by_veto.values())) if v2 else "n/a"
+        split = ", ".join(f"{k} {v}" for k, v in by_veto.most_common() if k != "?")
+        out = [e["latency"] for e in evs
+               if e["latency"] is not None and not e.get("at_contact", False)]
+        lat = [e["latency"] for e in evs if e["latency"] is not None]
+        top = max(per, key=lambda k: len(per[k])) if evs else ""
+        top_txt = f"{top} ({len(per[top])})" if top else ""
+        print(f"{suite:<12} {method_dir.name:<17} {len(evs):>6} "
+              f"{sum(1 for es in per.values() if es):>8} {len(step0):>6} {contact:>7} "
+              f"{pre:>8} {needless:>8} {_p95(out):>6} {_p95(lat):>8}  {top_txt}"
+              + (f"  needless: {split}" if split else ""))
 
 
 if __name__ == "__main__":

@@ -48,6 +48,19 @@ class Stats:
             hist[c] += np.bincount(frames[..., c].reshape(-1), minlength=256)
         self._frames[key] = self._frames.get(key, 0) + len(frames)
 
+    def merge(self, other: Stats) -> None:
+        """Add everything ``other`` holds (the same figures as adding its inputs here)."""
+        for key, parts in other._values.items():
+            self._values.setdefault(key, []).extend(parts)
+        for key, hist in other._hist.items():
+            self._hist.setdefault(key, np.zeros((3, 256), np.int64))[...] += hist
+        for key, (n, total, sq, lo, hi) in other._moments.items():
+            m = self._moments.setdefault(key, np.array([0.0, 0.0, 0.0, np.inf, -np.inf]))
+            m += [n, total, sq, 0.0, 0.0]
+            m[3], m[4] = min(m[3], lo), max(m[4], hi)
+        for key, frames in other._frames.items():
+            self._frames[key] = self._frames.get(key, 0) + frames
+
     def to_dict(self) -> dict[str, dict[str, Any]]:
         out: dict[str, dict[str, Any]] = {}
         for key, parts in self._values.items():

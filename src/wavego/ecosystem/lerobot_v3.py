@@ -284,15 +284,14 @@ def export_lerobot(data: Sequence[str | Path], out: str | Path) -> LeRobotExport
                     f"videos/{key}/from_timestamp": v.frames / fps,
                     f"videos/{key}/to_timestamp": (v.frames + n) / fps}
             v.write(imgs)
-            for acc in (stats, ep_stats):
-                acc.add_image(key, imgs)
+            ep_stats.add_image(key, imgs)
         t = np.arange(n, dtype=np.int64)
         cols |= {"timestamp": (t / fps).astype(np.float32), "frame_index": t,
                  "episode_index": np.full(n, ep_index, np.int64),
                  "index": frames + t, "task_index": np.zeros(n, np.int64)}
         for key, values in cols.items():
-            for acc in (stats, ep_stats):
-                acc.add(key, values)
+            ep_stats.add(key, values)
+        stats.merge(ep_stats)  # the dataset's figures: every episode's inputs, once each
         # the episode's own figures, as LeRobot's `flatten_dict({"stats": ...})` names them
         row |= {f"stats/{key}/{name}": value for key, figs in ep_stats.to_dict().items()
                 for name, value in figs.items()}

@@ -106,7 +106,7 @@ def episode_row(result: Mapping[str, Any], audit_path: str | Path | None, method
     m = result["metrics"]
     rt = result["runtime"]
     events = [e for e in result["reactions"] if not e.get("at_contact", False)]
-    lat = reaction_latencies(events)
+    lat = reaction_latencies(result["reactions"])  # the same events' answered latencies
     unanswered = sum(1 for e in events if e.get("latency") is None)
     cv, samples = (None, 0)
     if audit_path is not None and Path(audit_path).is_file():

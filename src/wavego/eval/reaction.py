@@ -46,6 +46,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -120,6 +121,7 @@ class ReactionMonitor:
         self._mode = invalidation
         self._spec = spec
         self._margin = 0.0 if spec is None else spec.margin
+        self._inflated: ObstacleOracle | None = None  # movers on their schedule, built once
         self._masks: dict[Mode, np.ndarray] = {}
         self._lat = (world.cfg.sensors.lidar_latency_s, world.cfg.sensors.camera_latency_s)
         self._stamps = (-1.0, -1.0)
@@ -208,7 +210,7 @@ class ReactionMonitor:
         self._open = None
 
     # ------------------------------------------------------------------ geometry
-    def _first_hit(self, inflated: ObstacleOracle, exact: Any,
+    def _first_hit(self, inflated: ObstacleOracle, exact: Callable[[], ObstacleOracle],
                    pending: tuple[tuple[Drive, float], ...]) -> int | None:
         """Index of the first pending command whose sweep breaks the specification (the
         braking tail counts as the last command); ``exact()`` gives the plain-footprint judge
@@ -218,8 +220,7 @@ class ReactionMonitor:
         if self._spec is None:
             return inflated.first_hit_timed(pose, mode, t, pending)
         if inflated.pose_hits(pose, mode, t):  # already closer than the margin
-            plain: ObstacleOracle = exact()
-            return plain.first_hit_timed(pose, mode, t, pending)
+            return exact().first_hit_timed(pose, mode, t, pending)
         last = pending[-1][0]
         tail = self._spec.reaction_time + math.hypot(last[0], last[1]) / (
             2.0 * self._spec.braking_decel)
@@ -239,7 +240,10 @@ class ReactionMonitor:
         w = self.world
         if margin == 0.0:
             return w.oracle
-        return self._build([(mv.radius, mv.position_at) for mv in w.movers], margin)
+        if self._inflated is None:  # the margin is fixed for the monitor's life
+            self._inflated = self._build([(mv.radius, mv.position_at) for mv in w.movers],
+                                         margin)
+        return self._inflated
 
     def _build(self, movers: list[Any], margin: float) -> ObstacleOracle:
         robot = self.world.cfg.controller.robot

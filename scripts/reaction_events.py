@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 from _run_folders import method_dirs, parse_run_args
 
+from wavego.eval.reaction import reaction_latencies
+
 
 def _events(method_dir: Path) -> Iterator[tuple[str, list[dict[str, Any]], Any]]:
     for result in sorted(method_dir.glob("episodes/*/result.json")):
@@ -54,8 +56,7 @@ def main() -> None:
             by_veto.update(n if isinstance(n, dict) else {"?": int(n or 0)})
         needless = str(sum(by_veto.values())) if v2 else "n/a"
         split = ", ".join(f"{k} {v}" for k, v in by_veto.most_common() if k != "?")
-        out = [e["latency"] for e in evs
-               if e["latency"] is not None and not e.get("at_contact", False)]
+        out = reaction_latencies(evs)  # what the report's p95 pools
         lat = [e["latency"] for e in evs if e["latency"] is not None]
         top = max(per, key=lambda k: len(per[k])) if evs else ""
         top_txt = f"{top} ({len(per[top])})" if top else ""
